@@ -1,0 +1,36 @@
+//! Library error type.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in the library, with enough context to act on.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// An invalid case file: names the field, the value and what is allowed.
+    #[error("invalid case: {field} = {value}: {allowed}")]
+    Case { field: String, value: String, allowed: String },
+    /// The case file could not be parsed (syntax, unknown field, wrong type).
+    #[error("cannot parse case file {path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("geometry: {0}")]
+    Geometry(String),
+    /// The run went unstable; says where and which limit.
+    #[error("run stopped at step {step} (t = {time:.6}): {message}")]
+    Unstable { step: u64, time: f64, message: String },
+    #[error("recording: {0}")]
+    Record(String),
+    #[error("I/O error on {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("MCAP: {0}")]
+    Mcap(String),
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    pub fn case(field: &str, value: impl std::fmt::Display, allowed: impl Into<String>) -> Error {
+        Error::Case { field: field.to_string(), value: value.to_string(), allowed: allowed.into() }
+    }
+    pub fn io(path: impl AsRef<std::path::Path>, source: std::io::Error) -> Error {
+        Error::Io { path: path.as_ref().display().to_string(), source }
+    }
+}

@@ -1,0 +1,420 @@
+//! Fluid-only storage of an extruded, axis-aligned domain, and the per-variable column tables.
+//!
+//! # Geometry
+//! The domain is a union of *rows*: row `j` (cell index along y) holds the cells
+//! `x0(j) ≤ i < x1(j)`, and every (i, j) column holds the full `nz` cells in z. A straight duct
+//! along y is one x-range repeated; the L-shaped corner is the primary arm's rows
+//! (`0 ≤ i < N`) followed by the corner rows that run on into the secondary arm
+//! (`0 ≤ i < N + M`). Only fluid cells are stored — never the L's bounding box. Walls lie exactly
+//! on cell faces.
+//!
+//! # Variables on the MAC grid
+//! `p` at cell centres, `u` on x-faces, `v` on y-faces, `w` on z-faces. Each variable is stored
+//! column by column (contiguous in z). A face is indexed by the cell on its *high* side (face `i`
+//! lies between cells `i-1` and `i`), and boundary faces are stored too, as `Fixed` slots (wall:
+//! 0, inlet: the imposed profile) or `Outlet` slots (normal velocity on the outflow plane).
+//!
+//! Every column carries, for its four in-plane neighbours, a descriptor `(column, selfc)`: the
+//! neighbour value is `x[column][k] + selfc · x[self][k]`, where a missing neighbour points to
+//! the reserved zero column. This encodes every boundary condition in one branch-free form:
+//! a stored neighbour (`selfc = 0`), a reflection for a Dirichlet condition half a cell away
+//! (`selfc = −1`: no-slip for tangential velocity, p = 0 at the outlet), and a zero-gradient
+//! condition (`selfc = +1`: walls and inlet for p, outlet for velocity). The same tables serve the
+//! operator, the smoother, the multigrid transfers and the advection stencils.
+
+use crate::error::{Error, Result};
+
+/// One row of cells along x at a fixed y index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Row {
+    /// First fluid cell (inclusive).
+    pub x0: i32,
+    /// One past the last fluid cell.
+    pub x1: i32,
+    /// True when the high-x end of this row is the outflow plane.
+    pub outlet: bool,
+}
+
+/// An extruded fluid domain on a uniform grid of spacing `h`.
+#[derive(Clone, Debug)]
+pub struct Geometry {
+    pub h: f64,
+    pub nz: usize,
+    pub rows: Vec<Row>,
+    /// Rows wrap around in y (periodic straight duct).
+    pub periodic_y: bool,
+    /// The low-y face of row 0 is the inflow plane (else a wall, unless periodic).
+    pub inlet: bool,
+    /// Physical position of the low corner of cell (0, 0, 0).
+    pub origin: [f64; 3],
+}
+
+impl Geometry {
+    pub fn ny(&self) -> usize {
+        self.rows.len()
+    }
+
+    pub fn cell_count(&self) -> usize {
+        self.rows.iter().map(|r| (r.x1 - r.x0) as usize).sum::<usize>() * self.nz
+    }
+
+    /// Whether cell column (i, j) is fluid (j already wrapped).
+    pub fn has_cell(&self, i: i32, j: i32) -> bool {
+        match self.wrap_row(j) {
+            Some(j) => {
+                let r = self.rows[j as usize];
+                i >= r.x0 && i < r.x1
+            }
+            None => false,
+        }
+    }
+
+    /// Row index with periodic wrap; `None` outside a non-periodic domain.
+    pub fn wrap_row(&self, j: i32) -> Option<i32> {
+        let ny = self.ny() as i32;
+        if self.periodic_y {
+            Some(j.rem_euclid(ny))
+        } else if (0..ny).contains(&j) {
+            Some(j)
+        } else {
+            None
+        }
+    }
+
+    /// The grid with twice the spacing, if every row pair, range and nz halve exactly.
+    pub fn coarsen(&self) -> Option<Geometry> {
+        if self.nz % 2 != 0 || self.rows.len() % 2 != 0 {
+            return None;
+        }
+        let mut rows = Vec::with_capacity(self.rows.len() / 2);
+        for pair in self.rows.chunks(2) {
+            let (a, b) = (pair[0], pair[1]);
+            if a != b || a.x0 % 2 != 0 || a.x1 % 2 != 0 {
+                return None;
+            }
+            rows.push(Row { x0: a.x0 / 2, x1: a.x1 / 2, outlet: a.outlet });
+        }
+        Some(Geometry {
+            h: 2.0 * self.h,
+            nz: self.nz / 2,
+            rows,
+            periodic_y: self.periodic_y,
+            inlet: self.inlet,
+            origin: self.origin,
+        })
+    }
+
+    /// Bounding box of the domain in cell indices: (i_min, i_max_exclusive).
+    pub fn x_extent(&self) -> (i32, i32) {
+        let lo = self.rows.iter().map(|r| r.x0).min().unwrap_or(0);
+        let hi = self.rows.iter().map(|r| r.x1).max().unwrap_or(0);
+        (lo, hi)
+    }
+}
+
+/// The four fields of the MAC grid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Var {
+    P,
+    U,
+    V,
+    W,
+}
+
+impl Var {
+    /// The direction in which this variable sits on faces (0 = x, 1 = y, 2 = z).
+    pub fn node_dir(self) -> Option<usize> {
+        match self {
+            Var::P => None,
+            Var::U => Some(0),
+            Var::V => Some(1),
+            Var::W => Some(2),
+        }
+    }
+    pub fn is_velocity(self) -> bool {
+        self != Var::P
+    }
+}
+
+/// What a column's slots are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// Unknowns of the solves.
+    Unknown,
+    /// Boundary faces with an imposed value (walls, inlet).
+    Fixed,
+    /// Normal velocity on the outflow plane: zero gradient in the viscous solve, corrected by the
+    /// projection.
+    Outlet,
+}
+
+/// In-plane neighbour directions: −x, +x, −y, +y.
+pub const XM: usize = 0;
+pub const XP: usize = 1;
+pub const YM: usize = 2;
+pub const YP: usize = 3;
+
+/// Sentinel for "no stored neighbour": the descriptor points at the zero column.
+pub const NONE: u32 = u32::MAX;
+
+/// One column of one variable.
+#[derive(Clone, Copy, Debug)]
+pub struct Column {
+    pub i: i32,
+    pub j: i32,
+    pub status: Status,
+    /// Neighbour column index per direction (`NONE` = boundary, value from `selfc`).
+    pub nb: [u32; 4],
+    /// Coefficient of the own value in the neighbour value (0 stored, −1 reflect, +1 copy).
+    pub selfc: [f64; 4],
+    /// Operator only: extra weight of each neighbour and extra self coefficient from the
+    /// second-order wall closure (see [`Layout::build`]).
+    pub wq: [f64; 4],
+    pub sq: f64,
+}
+
+/// Column table of one variable on one grid level.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub var: Var,
+    /// Grid spacing of the level.
+    pub h: f64,
+    /// Slots per column (nz, or nz + 1 for w).
+    pub nzv: usize,
+    pub columns: Vec<Column>,
+    /// Per y-index (row or face row): first i, one-past-last i, first column.
+    row_index: Vec<(i32, i32, usize)>,
+    pub periodic_y: bool,
+    /// z boundary coefficient for cell-type-in-z variables (−1 no-slip, +1 Neumann).
+    pub zselfc: f64,
+    /// Indices of the columns with status `Unknown`.
+    pub unknown: Vec<u32>,
+    /// Second-order no-slip closure on the z walls (operator only).
+    pub zquad: bool,
+}
+
+impl Layout {
+    /// Storage length: the zero column plus every column.
+    pub fn len(&self) -> usize {
+        (self.columns.len() + 1) * self.nzv
+    }
+    pub fn is_empty(&self) -> bool {
+        self.columns.is_empty()
+    }
+    /// Offset of column `c`'s first slot.
+    #[inline(always)]
+    pub fn base(&self, c: u32) -> usize {
+        if c == NONE {
+            0
+        } else {
+            (c as usize + 1) * self.nzv
+        }
+    }
+    /// Column index at integer position (i, j) (j wrapped when periodic).
+    pub fn col_at(&self, i: i32, j: i32) -> Option<u32> {
+        let ny = self.row_index.len() as i32;
+        let j = if self.periodic_y {
+            j.rem_euclid(ny)
+        } else if (0..ny).contains(&j) {
+            j
+        } else {
+            return None;
+        };
+        let (a, b, first) = self.row_index[j as usize];
+        if i >= a && i < b {
+            Some((first + (i - a) as usize) as u32)
+        } else {
+            None
+        }
+    }
+    /// Number of unknown slots.
+    pub fn unknown_slots(&self) -> usize {
+        let per = match self.var {
+            Var::W => self.nzv - 2,
+            _ => self.nzv,
+        };
+        self.unknown.len() * per
+    }
+    /// Range of unknown k in an unknown column.
+    #[inline(always)]
+    pub fn k_range(&self) -> (usize, usize) {
+        match self.var {
+            Var::W => (1, self.nzv - 1),
+            _ => (0, self.nzv),
+        }
+    }
+
+    /// Build the column table of `var` on `geo`.
+    ///
+    /// With `quad`, the viscous operator of a velocity component uses the second-order no-slip
+    /// closure for walls half a cell away, `u_ghost = −2 u_1 + u_2/3` (quadratic through the
+    /// wall value and the two nearest unknowns), instead of the reflection `u_ghost = −u_1`
+    /// whose local truncation error is O(1); the global error stays O(h²) either way, with a
+    /// several times smaller constant. Coarse multigrid levels use the reflection (a
+    /// symmetric operator is all a coarse correction needs). Advection and transfers always
+    /// use the reflection.
+    pub fn build(geo: &Geometry, var: Var, quad: bool) -> Result<Layout> {
+        let ny = geo.ny() as i32;
+        let nzv = if var == Var::W { geo.nz + 1 } else { geo.nz };
+        // 1. positions and status
+        let mut cols: Vec<(i32, i32, Status)> = Vec::new();
+        let mut row_index = Vec::new();
+        match var {
+            Var::P | Var::W => {
+                for (j, r) in geo.rows.iter().enumerate() {
+                    row_index.push((r.x0, r.x1, cols.len()));
+                    for i in r.x0..r.x1 {
+                        cols.push((i, j as i32, Status::Unknown));
+                    }
+                }
+            }
+            Var::U => {
+                for (j, r) in geo.rows.iter().enumerate() {
+                    row_index.push((r.x0, r.x1 + 1, cols.len()));
+                    for i in r.x0..=r.x1 {
+                        let st = if i == r.x0 {
+                            Status::Fixed
+                        } else if i == r.x1 {
+                            if r.outlet {
+                                Status::Outlet
+                            } else {
+                                Status::Fixed
+                            }
+                        } else {
+                            Status::Unknown
+                        };
+                        cols.push((i, j as i32, st));
+                    }
+                }
+            }
+            Var::V => {
+                let nfaces = if geo.periodic_y { ny } else { ny + 1 };
+                for jf in 0..nfaces {
+                    let below = geo.wrap_row(jf - 1).map(|j| geo.rows[j as usize]);
+                    let above = geo.wrap_row(jf).map(|j| geo.rows[j as usize]);
+                    let lo = below.iter().chain(above.iter()).map(|r| r.x0).min().unwrap_or(0);
+                    let hi = below.iter().chain(above.iter()).map(|r| r.x1).max().unwrap_or(0);
+                    row_index.push((lo, hi, cols.len()));
+                    for i in lo..hi {
+                        let b = geo.has_cell(i, jf - 1);
+                        let a = geo.has_cell(i, jf);
+                        if !a && !b {
+                            return Err(Error::Geometry(format!(
+                                "rows {} and {} leave a gap at x index {i}: x-ranges of neighbouring rows must overlap contiguously",
+                                jf - 1,
+                                jf
+                            )));
+                        }
+                        let st = if a && b { Status::Unknown } else { Status::Fixed };
+                        cols.push((i, jf, st));
+                    }
+                }
+            }
+        }
+        let mut layout = Layout {
+            var,
+            h: geo.h,
+            nzv,
+            columns: Vec::with_capacity(cols.len()),
+            row_index,
+            periodic_y: geo.periodic_y,
+            zselfc: if var.is_velocity() { -1.0 } else { 1.0 },
+            unknown: Vec::new(),
+            zquad: quad && var.is_velocity() && var != Var::W && geo.nz >= 2,
+        };
+        // 2. neighbour descriptors
+        let mut descr = Vec::with_capacity(cols.len());
+        for &(i, j, st) in &cols {
+            let mut nb = [NONE; 4];
+            let mut selfc = [0.0; 4];
+            let dirs = [(-1, 0), (1, 0), (0, -1), (0, 1)];
+            for (d, (di, dj)) in dirs.iter().enumerate() {
+                let axis = if *di != 0 { 0 } else { 1 };
+                match layout.col_at(i + di, j + dj) {
+                    Some(c) => {
+                        let nst = cols[c as usize].2;
+                        if nst == Status::Outlet && var.node_dir() == Some(axis) {
+                            // zero-gradient outflow for the normal velocity
+                            selfc[d] = 1.0;
+                        } else {
+                            nb[d] = c;
+                        }
+                    }
+                    None => {
+                        selfc[d] = boundary_selfc(geo, var, i, j, *di, *dj);
+                    }
+                }
+            }
+            let mut wq = [0.0; 4];
+            let mut sq = 0.0;
+            if quad && var.is_velocity() {
+                for d in 0..4 {
+                    let o = d ^ 1;
+                    if nb[d] == NONE && selfc[d] == -1.0 && nb[o] != NONE {
+                        wq[o] += 1.0 / 3.0;
+                        sq -= 1.0;
+                    }
+                }
+            }
+            descr.push(Column { i, j, status: st, nb, selfc, wq, sq });
+        }
+        layout.unknown = descr
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.status == Status::Unknown)
+            .map(|(n, _)| n as u32)
+            .collect();
+        layout.columns = descr;
+        Ok(layout)
+    }
+}
+
+/// Boundary coefficient for a missing in-plane neighbour of a column of `var` at (i, j).
+fn boundary_selfc(geo: &Geometry, var: Var, i: i32, j: i32, di: i32, dj: i32) -> f64 {
+    // Which boundary is crossed? Outlet: +x out of a row whose high end is the outflow plane.
+    let outlet = di == 1 && {
+        let row = match var {
+            // a v face row lies between cell rows j-1 and j; both have the same range here
+            Var::V => geo.wrap_row(j).or_else(|| geo.wrap_row(j - 1)),
+            _ => geo.wrap_row(j),
+        };
+        row.map(|r| {
+            let r = geo.rows[r as usize];
+            r.outlet && i + 1 == r.x1
+        })
+        .unwrap_or(false)
+    };
+    let inlet = dj == -1 && j == 0 && geo.inlet;
+    if var == Var::P {
+        if outlet {
+            -1.0 // p = 0 on the outflow plane
+        } else {
+            1.0 // zero normal gradient at walls and inlet
+        }
+    } else if outlet {
+        1.0 // zero-gradient outflow
+    } else {
+        let _ = inlet; // tangential velocity is zero at walls and at the inlet alike
+        -1.0
+    }
+}
+
+impl Layout {
+    /// Value of the neighbour of column `c` in in-plane direction `dir` at slot `k`, given the
+    /// column's own value `xc`, and the neighbour column (`NONE` for a boundary image).
+    #[inline(always)]
+    pub fn nb_value(&self, x: &[f64], c: u32, dir: usize, k: usize, xc: f64) -> (f64, u32) {
+        let col = &self.columns[c as usize];
+        let n = col.nb[dir];
+        if n == NONE {
+            (col.selfc[dir] * xc, NONE)
+        } else {
+            (x[self.base(n) + k], n)
+        }
+    }
+    /// Base offset of the column at (i, j), or of the zero column when there is none.
+    #[inline(always)]
+    pub fn base_at(&self, i: i32, j: i32) -> usize {
+        self.col_at(i, j).map(|c| self.base(c)).unwrap_or(0)
+    }
+}

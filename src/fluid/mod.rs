@@ -1,0 +1,449 @@
+//! Incompressible Navier–Stokes on a staggered (MAC) grid of fluid cells only.
+//!
+//! Dimensionless momentum and mass balance (lengths in a, velocities in U0, pressure in
+//! μU0/a, `Re_a = Re/3`):
+//!
+//! ```text
+//! Re_a (∂u/∂t + ∇·(u u)) = −∇p + Δu + f,      ∇·u = 0
+//! ```
+//!
+//! `f` is the *acceleration hook*: a body force per face ([`Fluid::force`]), added before the
+//! projection; the capsule coupling of later issues writes `f_b/Ca` there, so this module never
+//! learns that capsules exist.
+//!
+//! # Time step (variable-step SBDF2, incremental pressure correction)
+//! With ω = Δt_n/Δt_{n−1}, `a0 = (1+2ω)/(1+ω)`, `a1 = −(1+ω)`, `a2 = ω²/(1+ω)` (backward Euler,
+//! `a0 = 1`, on the first step) and α = Re_a a0/Δt:
+//!
+//! 1. **advect** — `N^n = ∇·(u^n u^n)` (limited upwind-biased flux form, [`ops`]);
+//! 2. **momentum right-hand side** — `b = −Re_a (a1 u^n + a2 u^{n−1})/Δt
+//!    − Re_a ((1+ω) N^n − ω N^{n−1}) − ∇p^n + f`;
+//! 3. **viscous solve** — `(α − Δ) u* = b`, one multigrid solve per component (implicit
+//!    viscosity: the step is set by the advective CFL number only, at any Re);
+//! 4. **project** — `−Δψ = −∇·u*`, `u^{n+1} = u* − ∇ψ`, and the rotational pressure update
+//!    `p^{n+1} = p^n + α ψ − ∇·u*` (Guermond & Shen): the last term makes the pressure converge
+//!    in a few steps in the Stokes limit, where the plain update `α ψ` would crawl like an
+//!    Uzawa iteration of step α ≪ 1. After it `max|∇·u^{n+1}|` equals the Poisson residual,
+//!    held below `div_tol · U/h`;
+//! 5. **hold the flow rate** (periodic duct only) — a uniform axial correction restores the
+//!    target flux exactly, and the driving pressure gradient `G` integrates the correction.
+//!
+//! At Re_a → 0 the scheme stays well posed: α → 0 and the viscous solve becomes a Stokes
+//! (Poisson-like) problem that multigrid handles at the same step.
+//!
+//! # Boundaries
+//! Walls: no slip (normal face velocity 0, tangential by reflection), ∂p/∂n = 0. Inlet: imposed
+//! normal velocity (the exact duct series, scaled so that the discrete flux is exact), zero
+//! tangential velocity, ∂p/∂n = 0. Outlet: ∂u/∂n = 0 for every component, p = 0.
+
+pub mod grid;
+pub mod multigrid;
+pub mod ops;
+
+use crate::error::{Error, Result};
+use grid::{Geometry, Layout, Status, Var, XM};
+use multigrid::{Multigrid, SolveStats, Tolerance};
+use ops::Mac;
+use rayon::prelude::*;
+
+/// Solver settings (already validated by `case`).
+#[derive(Clone, Debug)]
+pub struct FluidConfig {
+    /// Reynolds number based on the capsule radius (Re_a = Re/3).
+    pub re_a: f64,
+    /// Relative residual tolerance of the viscous solves.
+    pub visc_tol: f64,
+    /// Target of max|∇·u| after projection, in units of U/h.
+    pub div_tol: f64,
+    /// Cap on V-cycles per solve.
+    pub max_cycles: u32,
+    /// Periodic duct: flux to hold through every cross-section (mean velocity × area).
+    pub flux_target: Option<f64>,
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepStats {
+    pub dt: f64,
+    pub alpha: f64,
+    pub visc: [SolveStats; 3],
+    pub pressure: SolveStats,
+}
+
+/// Wall-clock split of the last step by stage, in seconds.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StageTimes {
+    pub advection: f64,
+    pub viscous: f64,
+    pub projection: f64,
+    pub other: f64,
+}
+
+/// BDF2 coefficients for the current and previous step sizes.
+#[derive(Clone, Copy, Debug)]
+struct Bdf2 {
+    a0: f64,
+    a1: f64,
+    a2: f64,
+    e1: f64,
+    e2: f64,
+}
+
+impl Bdf2 {
+    fn new(dt: f64, dt_old: Option<f64>) -> Bdf2 {
+        match dt_old {
+            None => Bdf2 { a0: 1.0, a1: -1.0, a2: 0.0, e1: 1.0, e2: 0.0 },
+            Some(d) => {
+                let w = dt / d;
+                Bdf2 { a0: (1.0 + 2.0 * w) / (1.0 + w), a1: -(1.0 + w), a2: w * w / (1.0 + w), e1: 1.0 + w, e2: -w }
+            }
+        }
+    }
+}
+
+/// The fluid state and its solvers; owns all scratch memory (no allocation in [`Fluid::step`]).
+pub struct Fluid {
+    pub geo: Geometry,
+    pub cfg: FluidConfig,
+    mg: [Multigrid; 4],
+    /// Face velocities u, v, w at the current time.
+    pub vel: [Vec<f64>; 3],
+    vel_old: [Vec<f64>; 3],
+    star: [Vec<f64>; 3],
+    adv: [Vec<f64>; 3],
+    adv_old: [Vec<f64>; 3],
+    rhs: [Vec<f64>; 3],
+    /// Acceleration hook: body force per face, read by every step (zero by default).
+    pub force: [Vec<f64>; 3],
+    /// Pressure at cell centres.
+    pub p: Vec<f64>,
+    psi: Vec<f64>,
+    div: Vec<f64>,
+    dt_old: Option<f64>,
+    /// Driving pressure gradient −dp/dy of the periodic duct.
+    pub drive: f64,
+    pub time: f64,
+    pub steps: u64,
+    pub last: StepStats,
+    pub times: StageTimes,
+}
+
+fn mac(mg: &[Multigrid; 4]) -> Mac<'_> {
+    Mac { p: mg[0].layout(), u: mg[1].layout(), v: mg[2].layout(), w: mg[3].layout() }
+}
+
+/// Physical position of slot k of column `c` of layout `l`.
+pub fn slot_position(geo: &Geometry, l: &Layout, c: u32, k: usize) -> [f64; 3] {
+    let col = &l.columns[c as usize];
+    let nd = l.var.node_dir();
+    let off = |d: usize| if nd == Some(d) { 0.0 } else { 0.5 };
+    [
+        geo.origin[0] + (col.i as f64 + off(0)) * geo.h,
+        geo.origin[1] + (col.j as f64 + off(1)) * geo.h,
+        geo.origin[2] + (k as f64 + off(2)) * geo.h,
+    ]
+}
+
+impl Fluid {
+    /// Build the solver on `geo`. `inlet` gives the inflow normal velocity at (x, z) when the
+    /// geometry has an inlet; it is rescaled so that the discrete inflow equals `inlet_flux`.
+    pub fn new(geo: Geometry, cfg: FluidConfig, inlet: Option<(&dyn Fn(f64, f64) -> f64, f64)>) -> Result<Fluid> {
+        let singular = geo.periodic_y || !geo.rows.iter().any(|r| r.outlet);
+        let mg = [
+            Multigrid::new(&geo, Var::P, singular)?,
+            Multigrid::new(&geo, Var::U, false)?,
+            Multigrid::new(&geo, Var::V, false)?,
+            Multigrid::new(&geo, Var::W, false)?,
+        ];
+        let zeros = |v: usize| vec![0.0; mg[v].layout().len()];
+        let tri = || [zeros(1), zeros(2), zeros(3)];
+        let mut f = Fluid {
+            vel: tri(),
+            vel_old: tri(),
+            star: tri(),
+            adv: tri(),
+            adv_old: tri(),
+            rhs: tri(),
+            force: tri(),
+            p: zeros(0),
+            psi: zeros(0),
+            div: zeros(0),
+            mg,
+            geo,
+            cfg,
+            dt_old: None,
+            drive: 0.0,
+            time: 0.0,
+            steps: 0,
+            last: StepStats::default(),
+            times: StageTimes::default(),
+        };
+        if let Some((profile, flux)) = inlet {
+            f.set_inlet(profile, flux)?;
+        }
+        Ok(f)
+    }
+
+    pub fn layout(&self, v: Var) -> &Layout {
+        match v {
+            Var::P => self.mg[0].layout(),
+            Var::U => self.mg[1].layout(),
+            Var::V => self.mg[2].layout(),
+            Var::W => self.mg[3].layout(),
+        }
+    }
+    pub fn multigrid_levels(&self) -> usize {
+        self.mg[0].n_levels()
+    }
+    pub fn cell_count(&self) -> usize {
+        self.geo.cell_count()
+    }
+    /// Bytes held by the solver's arrays.
+    pub fn memory_bytes(&self) -> usize {
+        let lens: usize = self.vel.iter().map(|v| v.len()).sum::<usize>();
+        // vel, vel_old, star, adv, adv_old, rhs, force + p, psi, div + multigrid residuals (≈ 1.2×)
+        8 * (7 * lens + 3 * self.p.len()) + 8 * (lens + self.p.len()) * 12 / 10
+    }
+
+    fn set_inlet(&mut self, profile: &dyn Fn(f64, f64) -> f64, flux: f64) -> Result<()> {
+        let geo = &self.geo;
+        let l = self.mg[2].layout();
+        let mut cols = Vec::new();
+        let mut q = 0.0;
+        for (c, col) in l.columns.iter().enumerate() {
+            if col.j == 0 && col.status == Status::Fixed && geo.has_cell(col.i, 0) {
+                for k in 0..l.nzv {
+                    let x = slot_position(geo, l, c as u32, k);
+                    let v = profile(x[0], x[2]);
+                    q += v * geo.h * geo.h;
+                    cols.push((l.base(c as u32) + k, v));
+                }
+            }
+        }
+        if q <= 0.0 {
+            return Err(Error::Geometry("inlet profile carries no flux".into()));
+        }
+        let s = flux / q;
+        for (idx, v) in cols {
+            for arr in [&mut self.vel[1], &mut self.vel_old[1], &mut self.star[1]] {
+                arr[idx] = v * s;
+            }
+        }
+        Ok(())
+    }
+
+    /// Set the velocity of every unknown and outflow slot from `f(component, position)`, then
+    /// project it onto divergence-free fields (the pressure is reset to 0).
+    pub fn set_velocity(&mut self, f: impl Fn(usize, [f64; 3]) -> f64) {
+        for a in 0..3 {
+            let l = self.mg[a + 1].layout();
+            for (c, col) in l.columns.iter().enumerate() {
+                if col.status == Status::Fixed {
+                    continue;
+                }
+                for k in 0..l.nzv {
+                    if l.var == Var::W && (k == 0 || k + 1 == l.nzv) {
+                        continue;
+                    }
+                    let x = slot_position(&self.geo, l, c as u32, k);
+                    self.star[a][l.base(c as u32) + k] = f(a, x);
+                }
+            }
+        }
+        self.project(0.0);
+        self.hold_flow_rate(0.0);
+        for a in 0..3 {
+            self.vel[a].copy_from_slice(&self.star[a]);
+            self.vel_old[a].copy_from_slice(&self.star[a]);
+        }
+        self.p.iter_mut().for_each(|v| *v = 0.0);
+        self.dt_old = None;
+    }
+
+    /// Advance the flow by `dt`.
+    pub fn step(&mut self, dt: f64) -> StepStats {
+        let c = Bdf2::new(dt, self.dt_old);
+        let alpha = self.cfg.re_a * c.a0 / dt;
+        let t0 = std::time::Instant::now();
+        self.advect();
+        let t1 = std::time::Instant::now();
+        self.momentum_rhs(dt, &c);
+        let visc = self.viscous_solve(alpha, &c);
+        let t2 = std::time::Instant::now();
+        let pressure = self.project(alpha);
+        let t3 = std::time::Instant::now();
+        self.hold_flow_rate(alpha);
+        self.advance_clock(dt);
+        let t4 = std::time::Instant::now();
+        self.times = StageTimes {
+            advection: (t1 - t0).as_secs_f64(),
+            viscous: (t2 - t1).as_secs_f64(),
+            projection: (t3 - t2).as_secs_f64(),
+            other: (t4 - t3).as_secs_f64(),
+        };
+        self.last = StepStats { dt, alpha, visc, pressure };
+        self.last
+    }
+
+    /// Stage 1: `N^n = ∇·(u^n u^n)`. Skipped (N = 0) when Re_a = 0.
+    fn advect(&mut self) {
+        if self.cfg.re_a == 0.0 {
+            return;
+        }
+        ops::advection(&mac(&self.mg), &self.vel, &mut self.adv);
+    }
+
+    /// Stage 2: the right-hand side of the implicit viscous problem.
+    fn momentum_rhs(&mut self, dt: f64, c: &Bdf2) {
+        let ra = self.cfg.re_a;
+        let (s1, s2) = (-ra * c.a1 / dt, -ra * c.a2 / dt);
+        let (e1, e2) = (-ra * c.e1, -ra * c.e2);
+        let first = self.dt_old.is_none();
+        for a in 0..3 {
+            let drive = if a == 1 { self.drive } else { 0.0 };
+            let (u, uo, n, no, f) = (&self.vel[a], &self.vel_old[a], &self.adv[a], &self.adv_old[a], &self.force[a]);
+            self.rhs[a].par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, b)| {
+                let hist = if first { s1 * u[i] + e1 * n[i] } else { s1 * u[i] + s2 * uo[i] + e1 * n[i] + e2 * no[i] };
+                *b = hist + f[i] + drive;
+            });
+        }
+        ops::add_gradient(&mac(&self.mg), &self.p, -1.0, &mut self.rhs, false);
+    }
+
+    /// Stage 3: `(α − Δ) u* = b` for each component, warm-started from the extrapolated
+    /// velocity; the outflow faces then copy their upstream neighbour (∂u/∂n = 0).
+    fn viscous_solve(&mut self, alpha: f64, c: &Bdf2) -> [SolveStats; 3] {
+        let mut st = [SolveStats::default(); 3];
+        let tol = Tolerance { rel: self.cfg.visc_tol, abs: 0.0, max_cycles: self.cfg.max_cycles, min_cycles: 0 };
+        for a in 0..3 {
+            let (u, uo) = (&self.vel[a], &self.vel_old[a]);
+            let (e1, e2) = if self.dt_old.is_some() { (c.e1, c.e2) } else { (1.0, 0.0) };
+            self.star[a].par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, s)| *s = e1 * u[i] + e2 * uo[i]);
+            st[a] = self.mg[a + 1].solve(&mut self.star[a], &self.rhs[a], alpha, tol);
+        }
+        let l = self.mg[1].layout();
+        let nz = l.nzv;
+        for (c, col) in l.columns.iter().enumerate() {
+            if col.status == Status::Outlet {
+                let up = l.base(col.nb[XM]);
+                let me = l.base(c as u32);
+                for k in 0..nz {
+                    self.star[0][me + k] = self.star[0][up + k];
+                }
+            }
+        }
+        st
+    }
+
+    /// Stage 4: project `star` onto divergence-free fields (`vel` untouched here).
+    fn project(&mut self, alpha: f64) -> SolveStats {
+        let m = mac(&self.mg);
+        ops::divergence(&m, &self.star, &mut self.div);
+        self.div.par_iter_mut().for_each(|d| *d = -*d);
+        // at least one cycle: a warm start that just meets the target would otherwise let the
+        // residual (the divergence) linger at the tolerance and add up in the mass balance
+        let tol = Tolerance { rel: 0.0, abs: self.cfg.div_tol / self.geo.h, max_cycles: self.cfg.max_cycles, min_cycles: 1 };
+        let st = self.mg[0].solve(&mut self.psi, &self.div, 0.0, tol);
+        let m = mac(&self.mg);
+        ops::add_gradient(&m, &self.psi, -1.0, &mut self.star, true);
+        // rotational form: p += α ψ − ∇·u*  (self.div holds −∇·u*)
+        let (p, psi, div) = (&mut self.p, &self.psi, &self.div);
+        p.par_iter_mut().zip(psi.par_iter()).zip(div.par_iter()).for_each(|((p, s), d)| *p += alpha * s + d);
+        st
+    }
+
+    /// Stage 5 (periodic duct): restore the target flux, integrate the driving gradient.
+    fn hold_flow_rate(&mut self, alpha: f64) {
+        let Some(target) = self.cfg.flux_target else { return };
+        let d = self.flux_correction(&self.star, target);
+        add_uniform(self.mg[2].layout(), &mut self.star[1], d);
+        self.drive += alpha * d;
+    }
+
+    /// Uniform axial velocity that brings the flux through face row 0 to `target`.
+    fn flux_correction(&self, vel: &[Vec<f64>; 3], target: f64) -> f64 {
+        let (q, area) = section_flux(&self.geo, self.mg[2].layout(), &vel[1], 0);
+        (target - q) / area
+    }
+
+    /// Stage 6: rotate the histories and advance the clock.
+    fn advance_clock(&mut self, dt: f64) {
+        std::mem::swap(&mut self.vel_old, &mut self.vel);
+        std::mem::swap(&mut self.vel, &mut self.star);
+        std::mem::swap(&mut self.adv_old, &mut self.adv);
+        self.dt_old = Some(dt);
+        self.time += dt;
+        self.steps += 1;
+    }
+
+    /// Largest |face velocity| of each component.
+    pub fn max_components(&self) -> [f64; 3] {
+        let mut m = [0.0; 3];
+        for (a, mm) in m.iter_mut().enumerate() {
+            *mm = self.vel[a].par_iter().with_min_len(4096).map(|v| v.abs()).reduce(|| 0.0, f64::max);
+        }
+        m
+    }
+
+    /// Max |u^{n} − u^{n−1}| / Δt over all faces (steady-state indicator).
+    pub fn rate_of_change(&self) -> f64 {
+        let Some(dt) = self.dt_old else { return f64::INFINITY };
+        let mut m = 0.0f64;
+        for a in 0..3 {
+            let r = self.vel[a]
+                .par_iter()
+                .zip(self.vel_old[a].par_iter())
+                .with_min_len(4096)
+                .map(|(x, y)| (x - y).abs())
+                .reduce(|| 0.0, f64::max);
+            m = m.max(r);
+        }
+        m / dt
+    }
+
+    /// Current divergence field (recomputed) and its max norm.
+    pub fn divergence(&mut self) -> f64 {
+        ops::divergence(&mac(&self.mg), &self.vel, &mut self.div)
+    }
+    /// Divergence at cell slots as last computed by [`Fluid::divergence`].
+    pub fn divergence_field(&self) -> &[f64] {
+        &self.div
+    }
+}
+
+fn add_uniform(l: &Layout, v: &mut [f64], d: f64) {
+    let nz = l.nzv;
+    for &c in &l.unknown {
+        let b = l.base(c);
+        v[b..b + nz].iter_mut().for_each(|x| *x += d);
+    }
+}
+
+/// Flux through the y-face row `jf` and the area of its fluid faces.
+pub fn section_flux(geo: &Geometry, l: &Layout, v: &[f64], jf: i32) -> (f64, f64) {
+    let h2 = geo.h * geo.h;
+    let mut q = 0.0;
+    let mut area = 0.0;
+    for (c, col) in l.columns.iter().enumerate() {
+        if col.j == jf && (col.status == Status::Unknown || (jf == 0 && geo.inlet && geo.has_cell(col.i, 0))) {
+            let b = l.base(c as u32);
+            q += v[b..b + l.nzv].iter().sum::<f64>() * h2;
+            area += l.nzv as f64 * h2;
+        }
+    }
+    (q, area)
+}
+
+/// Flux through the outflow plane.
+pub fn outlet_flux(geo: &Geometry, l: &Layout, u: &[f64]) -> f64 {
+    let h2 = geo.h * geo.h;
+    l.columns
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.status == Status::Outlet)
+        .map(|(c, _)| {
+            let b = l.base(c as u32);
+            u[b..b + l.nzv].iter().sum::<f64>() * h2
+        })
+        .sum()
+}

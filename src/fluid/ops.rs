@@ -1,0 +1,265 @@
+//! Discrete operators of the MAC grid that couple variables: advection, divergence, gradient.
+//!
+//! * Advection, flux form: for each velocity component q on its own control volume,
+//!   `N(q) = (1/h) Σ_faces T_f q_f`, with `T_f` the normal transport velocity at the control
+//!   volume face (mean of the two nearest normal-velocity faces) and `q_f` the upwind-biased,
+//!   van Leer-limited reconstruction `q_f = q_U + (q_U − q_UU)(q_D − q_U)/(q_D − q_UU)` when the
+//!   two slopes agree, else `q_U` (second order where smooth, no new extrema, stable at any Re).
+//!   Where the second upwind point is a boundary image the scheme falls back to first order.
+//! * Divergence at cell centres: `(u_{i+1} − u_i + v_{j+1} − v_j + w_{k+1} − w_k)/h`.
+//! * Gradient at faces: `(p_hi − p_lo)/h`; on the outflow plane `p = 0`, so
+//!   `∂p/∂x = −2 p_lo / h` there.
+
+use super::grid::{Layout, Status, Var, NONE, XM, XP, YM, YP};
+use rayon::prelude::*;
+
+const PAR_MIN: usize = 16;
+
+/// The four layouts of one grid level, in the order p, u, v, w.
+pub struct Mac<'a> {
+    pub p: &'a Layout,
+    pub u: &'a Layout,
+    pub v: &'a Layout,
+    pub w: &'a Layout,
+}
+
+impl Mac<'_> {
+    pub fn vel(&self, a: usize) -> &Layout {
+        match a {
+            0 => self.u,
+            1 => self.v,
+            _ => self.w,
+        }
+    }
+}
+
+/// Limited upwind value at a face given the upwind-upwind, upwind and downwind values.
+#[inline(always)]
+fn limited(uu: f64, u: f64, d: f64) -> f64 {
+    let num = u - uu;
+    let den = d - u;
+    if num * den > 0.0 {
+        u + num * den / (num + den)
+    } else {
+        u
+    }
+}
+
+/// Face flux T·q_f for a face between q0 (low side) and q1 (high side).
+#[inline(always)]
+fn face_flux(t: f64, qm: Option<f64>, q0: f64, q1: f64, qp: Option<f64>) -> f64 {
+    if t > 0.0 {
+        t * limited(qm.unwrap_or(q0), q0, q1)
+    } else {
+        t * limited(qp.unwrap_or(q1), q1, q0)
+    }
+}
+
+/// Five-point line of values of q around slot k in in-plane direction pair (dm, dp).
+#[inline(always)]
+fn line(l: &Layout, x: &[f64], c: u32, k: usize, dm: usize, dp: usize) -> [Option<f64>; 5] {
+    let q0 = x[l.base(c) + k];
+    let (qm1, cm1) = l.nb_value(x, c, dm, k, q0);
+    let (qp1, cp1) = l.nb_value(x, c, dp, k, q0);
+    let qm2 = (cm1 != NONE).then(|| l.nb_value(x, cm1, dm, k, qm1).0);
+    let qp2 = (cp1 != NONE).then(|| l.nb_value(x, cp1, dp, k, qp1).0);
+    [qm2, Some(qm1), Some(q0), Some(qp1), qp2]
+}
+
+/// Line of values in z for a column of q (with wall images).
+#[inline(always)]
+fn zline(l: &Layout, x: &[f64], base: usize, k: usize) -> [Option<f64>; 5] {
+    let n = l.nzv as i64;
+    let q0 = x[base + k];
+    let get = |kk: i64| -> Option<f64> {
+        if kk >= 0 && kk < n {
+            Some(x[base + kk as usize])
+        } else if l.var != Var::W && (kk == -1 || kk == n) {
+            // image across the wall half a cell away
+            Some(l.zselfc * x[base + if kk < 0 { 0 } else { (n - 1) as usize }])
+        } else {
+            None
+        }
+    };
+    let k = k as i64;
+    [get(k - 2), get(k - 1), Some(q0), get(k + 1), get(k + 2)]
+}
+
+/// Flux difference along one direction from a five-point line and the two transport velocities.
+#[inline(always)]
+fn flux_diff(q: &[Option<f64>; 5], t_lo: f64, t_hi: f64) -> f64 {
+    let q0 = q[2].unwrap_or(0.0);
+    let qm = q[1].unwrap_or(0.0);
+    let qp = q[3].unwrap_or(0.0);
+    face_flux(t_hi, q[1], q0, qp, q[4]) - face_flux(t_lo, q[0], qm, q0, Some(q0))
+}
+
+/// `out_a = N(u_a)` on the unknown slots of each velocity component `a`.
+pub fn advection(m: &Mac, vel: &[Vec<f64>; 3], out: &mut [Vec<f64>; 3]) {
+    let [ou, ov, ow] = out;
+    advect_component(m, vel, 0, ou);
+    advect_component(m, vel, 1, ov);
+    advect_component(m, vel, 2, ow);
+}
+
+fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
+    let l = m.vel(a);
+    let x = &vel[a];
+    let (u, v, w) = (&vel[0], &vel[1], &vel[2]);
+    let nzv = l.nzv;
+    out[nzv..].par_chunks_mut(nzv).zip(l.columns.par_iter()).enumerate().with_min_len(PAR_MIN).for_each(
+        |(c, (o, col))| {
+            if col.status != Status::Unknown {
+                return;
+            }
+            let c = c as u32;
+            let base = l.base(c);
+            let (i, j) = (col.i, col.j);
+            let (k0, k1) = l.k_range();
+            match a {
+                0 => {
+                    // u at x-face (i, j): cells (i-1, j) and (i, j)
+                    let vs = [m.v.base_at(i - 1, j), m.v.base_at(i, j)];
+                    let vn = [m.v.base_at(i - 1, j + 1), m.v.base_at(i, j + 1)];
+                    let wc = [m.w.base_at(i - 1, j), m.w.base_at(i, j)];
+                    for k in k0..k1 {
+                        let lx = line(l, x, c, k, XM, XP);
+                        let q0 = x[base + k];
+                        let te = 0.5 * (q0 + lx[3].unwrap_or(0.0));
+                        let tw = 0.5 * (q0 + lx[1].unwrap_or(0.0));
+                        let tn = 0.5 * (v[vn[0] + k] + v[vn[1] + k]);
+                        let ts = 0.5 * (v[vs[0] + k] + v[vs[1] + k]);
+                        let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
+                        let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
+                        o[k] = flux_diff(&lx, tw, te)
+                            + flux_diff(&line(l, x, c, k, YM, YP), ts, tn)
+                            + flux_diff(&zline(l, x, base, k), tb, tt);
+                    }
+                }
+                1 => {
+                    // v at y-face (i, j): cells (i, j-1) and (i, j)
+                    let uw = [m.u.base_at(i, j - 1), m.u.base_at(i, j)];
+                    let ue = [m.u.base_at(i + 1, j - 1), m.u.base_at(i + 1, j)];
+                    let wc = [m.w.base_at(i, j - 1), m.w.base_at(i, j)];
+                    for k in k0..k1 {
+                        let ly = line(l, x, c, k, YM, YP);
+                        let q0 = x[base + k];
+                        let tn = 0.5 * (q0 + ly[3].unwrap_or(0.0));
+                        let ts = 0.5 * (q0 + ly[1].unwrap_or(0.0));
+                        let te = 0.5 * (u[ue[0] + k] + u[ue[1] + k]);
+                        let tw = 0.5 * (u[uw[0] + k] + u[uw[1] + k]);
+                        let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
+                        let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
+                        o[k] = flux_diff(&line(l, x, c, k, XM, XP), tw, te)
+                            + flux_diff(&ly, ts, tn)
+                            + flux_diff(&zline(l, x, base, k), tb, tt);
+                    }
+                }
+                _ => {
+                    // w at z-face k of cell column (i, j): cells k-1 and k
+                    let uw = m.u.base_at(i, j);
+                    let ue = m.u.base_at(i + 1, j);
+                    let vs = m.v.base_at(i, j);
+                    let vn = m.v.base_at(i, j + 1);
+                    for k in k0..k1 {
+                        let lz = zline(l, x, base, k);
+                        let q0 = x[base + k];
+                        let tt = 0.5 * (q0 + lz[3].unwrap_or(0.0));
+                        let tb = 0.5 * (q0 + lz[1].unwrap_or(0.0));
+                        let te = 0.5 * (u[ue + k - 1] + u[ue + k]);
+                        let tw = 0.5 * (u[uw + k - 1] + u[uw + k]);
+                        let tn = 0.5 * (v[vn + k - 1] + v[vn + k]);
+                        let ts = 0.5 * (v[vs + k - 1] + v[vs + k]);
+                        o[k] = flux_diff(&line(l, x, c, k, XM, XP), tw, te)
+                            + flux_diff(&line(l, x, c, k, YM, YP), ts, tn)
+                            + flux_diff(&lz, tb, tt);
+                    }
+                }
+            }
+            let ihh = 1.0 / m.h();
+            for v in o[k0..k1].iter_mut() {
+                *v *= ihh;
+            }
+        },
+    );
+}
+
+impl Mac<'_> {
+    /// Grid spacing, read from the layouts' owner (stored on p's layout).
+    pub fn h(&self) -> f64 {
+        self.p.h
+    }
+}
+
+/// `div[p-slot] = div u` at every cell; returns max |div u|.
+pub fn divergence(m: &Mac, vel: &[Vec<f64>; 3], div: &mut [f64]) -> f64 {
+    let l = m.p;
+    let nz = l.nzv;
+    let ih = 1.0 / m.h();
+    let (u, v, w) = (&vel[0], &vel[1], &vel[2]);
+    div[nz..]
+        .par_chunks_mut(nz)
+        .zip(l.columns.par_iter())
+        .enumerate()
+        .with_min_len(PAR_MIN)
+        .map(|(c, (o, col))| {
+            let (i, j) = (col.i, col.j);
+            let (ul, uh) = (m.u.base_at(i, j), m.u.base_at(i + 1, j));
+            let (vl, vh) = (m.v.base_at(i, j), m.v.base_at(i, j + 1));
+            let wb = m.w.base(c as u32);
+            let mut mx = 0.0f64;
+            for k in 0..nz {
+                let d = (u[uh + k] - u[ul + k] + v[vh + k] - v[vl + k] + w[wb + k + 1] - w[wb + k]) * ih;
+                o[k] = d;
+                mx = mx.max(d.abs());
+            }
+            mx
+        })
+        .reduce(|| 0.0, f64::max)
+}
+
+/// `vel_a += s · ∂p/∂x_a` on the unknown faces (and, if `outlet`, on the outflow faces with the
+/// p = 0 condition there).
+pub fn add_gradient(m: &Mac, p: &[f64], s: f64, vel: &mut [Vec<f64>; 3], outlet: bool) {
+    let ih = s / m.h();
+    let pl = m.p;
+    let [u, v, w] = vel;
+    let nz = pl.nzv;
+    // u: cells (i-1, j) and (i, j)
+    let lu = m.u;
+    u[lu.nzv..].par_chunks_mut(lu.nzv).zip(lu.columns.par_iter()).with_min_len(PAR_MIN).for_each(|(o, col)| {
+        let lo = pl.base_at(col.i - 1, col.j);
+        match col.status {
+            Status::Unknown => {
+                let hi = pl.base_at(col.i, col.j);
+                for k in 0..nz {
+                    o[k] += ih * (p[hi + k] - p[lo + k]);
+                }
+            }
+            Status::Outlet if outlet => {
+                for k in 0..nz {
+                    o[k] += ih * (-2.0 * p[lo + k]);
+                }
+            }
+            _ => {}
+        }
+    });
+    let lv = m.v;
+    v[lv.nzv..].par_chunks_mut(lv.nzv).zip(lv.columns.par_iter()).with_min_len(PAR_MIN).for_each(|(o, col)| {
+        if col.status != Status::Unknown {
+            return;
+        }
+        let lo = pl.base_at(col.i, col.j - 1);
+        let hi = pl.base_at(col.i, col.j);
+        for k in 0..nz {
+            o[k] += ih * (p[hi + k] - p[lo + k]);
+        }
+    });
+    let lw = m.w;
+    w[lw.nzv..].par_chunks_mut(lw.nzv).enumerate().with_min_len(PAR_MIN).for_each(|(c, o)| {
+        let b = pl.base(c as u32);
+        for k in 1..nz {
+            o[k] += ih * (p[b + k] - p[b + k - 1]);
+        }
+    });
+}

@@ -1,0 +1,3 @@
+pub mod error;
+pub mod fluid;
+pub mod scene;

@@ -1,0 +1,44 @@
+//! Geometries and flow conditions of the study's scenes.
+//!
+//! Units: lengths in the capsule radius a; the duct width is W = 3 (confinement 2a/W = 2/3).
+//!
+//! * `duct` — straight square duct along +y, periodic in y, cross-section
+//!   `−W/2 < x, z < W/2`, flow rate held at mean velocity 1.
+//! * `corner` — the L-shaped duct of SPEC.md: the primary arm along +y occupies
+//!   `−W/2 < x < W/2` from the inlet plane `y = −W/2 − L_in` up to the corner region
+//!   `|x|, |y| < W/2`; the secondary arm along +x occupies `−W/2 < y < W/2` from `x = W/2` to the
+//!   outlet plane `x = W/2 + L_out`. The outer wall of the turn is `y = +W/2`; the inner corner
+//!   edge is the line `x = W/2, y = −W/2`. The mid-plane of both arms is `z = 0`. The arm lengths
+//!   are measured from the corner region, as in the study's code (its release distance Dc is
+//!   measured from the corner entrance `y = −W/2`).
+
+pub mod profile;
+
+use crate::fluid::grid::{Geometry, Row};
+
+/// Duct width in units of a.
+pub const W: f64 = 3.0;
+
+/// Straight periodic duct with `n` cells across and length `len` (a whole number of radii).
+pub fn duct_geometry(n: usize, len: f64) -> Geometry {
+    let h = W / n as f64;
+    let ny = (len / h).round() as usize;
+    Geometry {
+        h,
+        nz: n,
+        rows: vec![Row { x0: 0, x1: n as i32, outlet: false }; ny],
+        periodic_y: true,
+        inlet: false,
+        origin: [-W / 2.0, 0.0, -W / 2.0],
+    }
+}
+
+/// L-shaped corner duct with `n` cells across, inlet arm `l_in` and outlet arm `l_out`.
+pub fn corner_geometry(n: usize, l_in: f64, l_out: f64) -> Geometry {
+    let h = W / n as f64;
+    let n_in = (l_in / h).round() as usize;
+    let n_out = (l_out / h).round() as i32;
+    let mut rows = vec![Row { x0: 0, x1: n as i32, outlet: false }; n_in];
+    rows.extend(std::iter::repeat_n(Row { x0: 0, x1: n as i32 + n_out, outlet: true }, n));
+    Geometry { h, nz: n, rows, periodic_y: false, inlet: true, origin: [-W / 2.0, -W / 2.0 - l_in, -W / 2.0] }
+}
