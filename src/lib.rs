@@ -1,3 +1,9 @@
+pub mod analysis;
+pub mod bench;
+pub mod case;
+pub mod diagnostics;
 pub mod error;
 pub mod fluid;
+pub mod record;
 pub mod scene;
+pub mod sim;

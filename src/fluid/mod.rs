@@ -36,6 +36,7 @@
 //! normal velocity (the exact duct series, scaled so that the discrete flux is exact), zero
 //! tangential velocity, ∂p/∂n = 0. Outlet: ∂u/∂n = 0 for every component, p = 0.
 
+pub mod band;
 pub mod grid;
 pub mod multigrid;
 pub mod ops;
@@ -77,6 +78,15 @@ pub struct StageTimes {
     pub viscous: f64,
     pub projection: f64,
     pub other: f64,
+}
+
+/// Compulsory memory traffic of the last step by stage, in bytes (see
+/// [`Multigrid::traffic`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StageTraffic {
+    pub advection: u64,
+    pub viscous: u64,
+    pub projection: u64,
 }
 
 /// BDF2 coefficients for the current and previous step sizes.
@@ -126,6 +136,7 @@ pub struct Fluid {
     pub steps: u64,
     pub last: StepStats,
     pub times: StageTimes,
+    pub traffic: StageTraffic,
 }
 
 fn mac(mg: &[Multigrid; 4]) -> Mac<'_> {
@@ -177,6 +188,7 @@ impl Fluid {
             steps: 0,
             last: StepStats::default(),
             times: StageTimes::default(),
+            traffic: StageTraffic::default(),
         };
         if let Some((profile, flux)) = inlet {
             f.set_inlet(profile, flux)?;
@@ -264,6 +276,9 @@ impl Fluid {
     pub fn step(&mut self, dt: f64) -> StepStats {
         let c = Bdf2::new(dt, self.dt_old);
         let alpha = self.cfg.re_a * c.a0 / dt;
+        for m in self.mg.iter_mut() {
+            m.traffic = 0;
+        }
         let t0 = std::time::Instant::now();
         self.advect();
         let t1 = std::time::Instant::now();
@@ -280,6 +295,17 @@ impl Fluid {
             viscous: (t2 - t1).as_secs_f64(),
             projection: (t3 - t2).as_secs_f64(),
             other: (t4 - t3).as_secs_f64(),
+        };
+        // array passes outside the multigrid: advection reads 3 and writes 3 arrays; the
+        // right-hand side reads 5 and writes 1 per component plus the pressure gradient (1 + 2×3);
+        // warm start 3 per component; divergence 3 + 1, gradient 1 + 2×3, pressure update 3
+        let fb = 8 * self.vel[0].len() as u64 + 8 * self.vel[1].len() as u64 + 8 * self.vel[2].len() as u64;
+        let pb = 8 * self.p.len() as u64;
+        let mgt = |m: &Multigrid| m.traffic;
+        self.traffic = StageTraffic {
+            advection: 2 * fb,
+            viscous: 6 * fb + pb + 2 * fb + 3 * fb + mgt(&self.mg[1]) + mgt(&self.mg[2]) + mgt(&self.mg[3]),
+            projection: fb + pb + pb + 2 * fb + 3 * pb + mgt(&self.mg[0]),
         };
         self.last = StepStats { dt, alpha, visc, pressure };
         self.last
@@ -380,9 +406,35 @@ impl Fluid {
     pub fn max_components(&self) -> [f64; 3] {
         let mut m = [0.0; 3];
         for (a, mm) in m.iter_mut().enumerate() {
-            *mm = self.vel[a].par_iter().with_min_len(4096).map(|v| v.abs()).reduce(|| 0.0, f64::max);
+            *mm = self.vel[a].par_iter().with_min_len(4096).map(|v| v.abs()).reduce(|| 0.0, nan_max);
         }
         m
+    }
+
+    /// Largest `|u| + |v| + |w|` over the cells, each component taken as the larger magnitude
+    /// of the cell's two faces (the advective CFL speed; NaN propagates).
+    pub fn max_cell_speed_sum(&self) -> f64 {
+        let (lp, lu, lv, lw) = (self.mg[0].layout(), self.mg[1].layout(), self.mg[2].layout(), self.mg[3].layout());
+        let (u, v, w) = (&self.vel[0], &self.vel[1], &self.vel[2]);
+        let nz = lp.nzv;
+        lp.columns
+            .par_iter()
+            .enumerate()
+            .with_min_len(64)
+            .map(|(c, col)| {
+                let (ul, uh) = (lu.base_at(col.i, col.j), lu.base_at(col.i + 1, col.j));
+                let (vl, vh) = (lv.base_at(col.i, col.j), lv.base_at(col.i, col.j + 1));
+                let wb = lw.base(c as u32);
+                let mut m = 0.0f64;
+                for k in 0..nz {
+                    let s = u[ul + k].abs().max(u[uh + k].abs())
+                        + v[vl + k].abs().max(v[vh + k].abs())
+                        + w[wb + k].abs().max(w[wb + k + 1].abs());
+                    m = nan_max(m, s);
+                }
+                m
+            })
+            .reduce(|| 0.0, nan_max)
     }
 
     /// Max |u^{n} − u^{n−1}| / Δt over all faces (steady-state indicator).
@@ -408,6 +460,15 @@ impl Fluid {
     /// Divergence at cell slots as last computed by [`Fluid::divergence`].
     pub fn divergence_field(&self) -> &[f64] {
         &self.div
+    }
+}
+
+/// Maximum that propagates NaN (so that a blown-up field cannot hide behind `f64::max`).
+pub fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
     }
 }
 

@@ -14,14 +14,17 @@
 //!   operator); face-type directions use full weighting (1/4, 1/2, 1/4) and linear interpolation.
 //! * Coarse operators are rediscretised on the coarse grid (spacing 2h). Levels stop when the
 //!   grid no longer halves exactly (3 cells across the duct for N = 3·2^k).
-//! * Coarsest level: conjugate gradients to a tight relative tolerance (the coarsest grid of a
-//!   long arm is long and thin, where plain smoothing would stall).
+//! * Coarsest level: for the pressure (α = 0, fixed operator) a banded Cholesky factor computed
+//!   once ([`super::band`]); for the viscous problems conjugate gradients to 1e−12 relative
+//!   (with no-slip walls across the duct their coarsest operator is well conditioned, κ ≈ 6).
+//!   Plain smoothing would stall on the long, thin coarsest grid of an arm.
 //! * Singular problems (pure Neumann/periodic pressure of the periodic duct): the mean is
 //!   removed from the coarsest right-hand side and from the final solution.
 //!
 //! Stopping rule: `max|b − A x| ≤ max(rel · max|b|, abs)` on the unknown slots, at most
 //! `max_cycles` V-cycles; the solve reports cycles and the final residual.
 
+use super::band::BandCholesky;
 use super::grid::{Geometry, Layout, Status, Var, NONE, XM, XP, YM, YP};
 use crate::error::Result;
 use rayon::prelude::*;
@@ -61,8 +64,14 @@ pub struct Multigrid {
     cg_p: Vec<f64>,
     cg_q: Vec<f64>,
     cg_b: Vec<f64>,
+    /// Factor of the coarsest operator at α = 0, with the unknown-slot numbering.
+    direct: Option<(BandCholesky, Vec<usize>)>,
     pub nu1: usize,
     pub nu2: usize,
+    /// Compulsory memory traffic of the kernels run so far, in bytes: each array a kernel
+    /// reads or writes counted once per invocation (the effective-bandwidth model of the
+    /// benchmark). Reset by the caller.
+    pub traffic: u64,
 }
 
 #[derive(Clone, Copy)]
@@ -101,11 +110,104 @@ impl Multigrid {
             }
         }
         let nc = levels.last().map(|l| l.layout.len()).unwrap_or(0);
-        Ok(Multigrid { levels, singular, cg_p: vec![0.0; nc], cg_q: vec![0.0; nc], cg_b: vec![0.0; nc], nu1: 2, nu2: 2 })
+        Ok(Multigrid { levels, singular, cg_p: vec![0.0; nc], cg_q: vec![0.0; nc], cg_b: vec![0.0; nc], direct: None, nu1: 2, nu2: 2, traffic: 0 }.with_direct(var))
     }
 
     pub fn layout(&self) -> &Layout {
         &self.levels[0].layout
+    }
+
+    /// Factor the coarsest operator for α = 0 (pressure); skipped when the band is too wide.
+    fn with_direct(mut self, var: Var) -> Multigrid {
+        if var != Var::P {
+            return self;
+        }
+        let Some(l) = self.levels.last() else { return self };
+        let lay = &l.layout;
+        let (k0, k1) = lay.k_range();
+        let mut slots = Vec::new();
+        let mut index = vec![usize::MAX; lay.len()];
+        for &c in &lay.unknown {
+            for k in k0..k1 {
+                index[lay.base(c) + k] = slots.len();
+                slots.push(lay.base(c) + k);
+            }
+        }
+        let ih2 = 1.0 / (l.h * l.h);
+        let singular = self.singular;
+        let entries = |row: usize| -> Vec<(usize, f64)> {
+            if singular && row == 0 {
+                return vec![(0, 1.0)];
+            }
+            let s = slots[row];
+            let c = (s / lay.nzv - 1) as u32;
+            let k = s % lay.nzv;
+            let (nb, sc_in) = nb_bases(lay, c);
+            // probe the stencil: coefficient of each stored neighbour
+            let mut out = Vec::with_capacity(7);
+            let mut push = |idx: usize, w: f64| {
+                let j = index[idx];
+                if j != usize::MAX && !(singular && j == 0) {
+                    out.push((j, -w * ih2));
+                }
+            };
+            for d in 0..4 {
+                if nb.base[d] != 0 {
+                    push(nb.base[d] + k, nb.w[d]);
+                }
+            }
+            let base = lay.base(c);
+            let mut sc = 0.0;
+            if k > 0 {
+                push(base + k - 1, 1.0);
+            } else {
+                sc += lay.zselfc;
+            }
+            if k + 1 < lay.nzv {
+                push(base + k + 1, 1.0);
+            } else {
+                sc += lay.zselfc;
+            }
+            out.push((row, (6.0 - sc_in - sc) * ih2));
+            out
+        };
+        if let Some(f) = BandCholesky::factor(slots.len(), &entries, 1 << 24) {
+            self.direct = Some((f, slots));
+        }
+        self
+    }
+
+    /// Coarsest solve: direct when factored (α must be 0), else CG; returns CG iterations.
+    fn coarse_solve(&mut self, alpha: f64, lvl: usize, x0: Option<(&mut [f64], &[f64])>) -> usize {
+        let singular = self.singular;
+        let Multigrid { levels, cg_p, cg_q, cg_b, direct, .. } = self;
+        let l = &mut levels[lvl];
+        let (x, b): (&mut [f64], &[f64]) = match x0 {
+            Some((x, b)) => (x, b),
+            None => (&mut l.x, &l.b),
+        };
+        if let (Some((f, slots)), true) = (direct.as_ref(), alpha == 0.0) {
+            let rhs = &mut cg_p[..slots.len()];
+            let mut mean = 0.0;
+            for (r, &s) in rhs.iter_mut().zip(slots.iter()) {
+                *r = b[s];
+                mean += b[s];
+            }
+            if singular {
+                mean /= slots.len() as f64;
+                rhs.iter_mut().for_each(|r| *r -= mean);
+                rhs[0] = 0.0;
+            }
+            f.solve(rhs);
+            for (r, &s) in rhs.iter().zip(slots.iter()) {
+                x[s] = *r;
+            }
+            if singular {
+                remove_mean(&l.layout, x);
+            }
+            return 0;
+        }
+        cg(&l.layout, l.h, alpha, x, b, &mut l.r, [cg_p, cg_q, cg_b], singular)
     }
     pub fn n_levels(&self) -> usize {
         self.levels.len()
@@ -120,16 +222,20 @@ impl Multigrid {
     pub fn solve(&mut self, x: &mut [f64], b: &[f64], alpha: f64, tol: Tolerance) -> SolveStats {
         let bmax = max_unknown(&self.levels[0].layout, b);
         let target = (tol.rel * bmax).max(tol.abs);
+        let bytes0 = 8 * self.levels[0].layout.len() as u64;
+        self.traffic += 2 * bytes0; // max |b|
         let mut res = {
             let l0 = &mut self.levels[0];
             residual(&l0.layout, l0.h, alpha, x, b, &mut l0.r)
         };
+        self.traffic += 3 * bytes0;
         let mut cycles = 0;
         while (res > target || cycles < tol.min_cycles) && cycles < tol.max_cycles {
             self.vcycle(x, b, alpha);
             cycles += 1;
             let l0 = &mut self.levels[0];
             res = residual(&l0.layout, l0.h, alpha, x, b, &mut l0.r);
+            self.traffic += 3 * bytes0;
         }
         if self.singular {
             remove_mean(&self.levels[0].layout, x);
@@ -141,9 +247,20 @@ impl Multigrid {
     /// needed on entry.
     fn vcycle(&mut self, x: &mut [f64], b: &[f64], alpha: f64) {
         let nl = self.levels.len();
+        // traffic model per level: smoothing half-sweep 2 arrays, residual 3, restriction 1
+        // fine + 1 coarse, prolongation 2 fine + 1 coarse; coarsest CG ~ 8 arrays per iteration
+        for (n, l) in self.levels.iter().enumerate() {
+            let bytes = 8 * l.layout.len() as u64;
+            if n + 1 < nl {
+                self.traffic += bytes * (2 * 2 * (self.nu1 + self.nu2) as u64 + 3 + 1 + 2);
+            }
+            if n > 0 {
+                self.traffic += 2 * bytes;
+            }
+        }
         if nl == 1 {
-            let l = &mut self.levels[0];
-            cg(&l.layout, l.h, alpha, x, b, &mut l.r, [&mut self.cg_p, &mut self.cg_q, &mut self.cg_b], self.singular);
+            let it = self.coarse_solve(alpha, 0, Some((x, b)));
+            self.traffic += 8 * self.levels[0].layout.len() as u64 * (4 + 8 * it as u64);
             return;
         }
         // descend
@@ -162,8 +279,9 @@ impl Multigrid {
         }
         // coarsest
         {
-            let l = &mut self.levels[nl - 1];
-            cg(&l.layout, l.h, alpha, &mut l.x, &l.b, &mut l.r, [&mut self.cg_p, &mut self.cg_q, &mut self.cg_b], self.singular);
+            let bytes = 8 * self.levels[nl - 1].layout.len() as u64;
+            let it = self.coarse_solve(alpha, nl - 1, None);
+            self.traffic += bytes * (4 + 8 * it as u64);
         }
         // ascend
         for lvl in (0..nl - 1).rev() {
@@ -349,9 +467,10 @@ pub fn rbgs(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], color: usi
     });
 }
 
-/// Conjugate gradients on the unknown slots (coarsest level). `r`, `p`, `q` are scratch.
+/// Conjugate gradients on the unknown slots (coarsest level); returns the iterations done.
+/// `r` and `scratch` are work arrays.
 #[allow(clippy::too_many_arguments)]
-fn cg(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], r: &mut [f64], scratch: [&mut Vec<f64>; 3], singular: bool) {
+fn cg(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], r: &mut [f64], scratch: [&mut Vec<f64>; 3], singular: bool) -> usize {
     let (k0, k1) = l.k_range();
     let [p, q, bb] = scratch;
     bb.copy_from_slice(b);
@@ -362,15 +481,17 @@ fn cg(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], r: &mut [f64], s
     residual(l, h, alpha, x, bb, r);
     let bnorm = dot_unknown(l, bb, bb).sqrt();
     if bnorm == 0.0 {
-        return;
+        return 0;
     }
     p.copy_from_slice(r);
     let mut rr = dot_unknown(l, r, r);
     let n = l.unknown_slots();
-    for _ in 0..(4 * n).max(50) {
+    let mut it = 0;
+    while it < (4 * n).max(50) {
         if rr.sqrt() <= 1e-12 * bnorm {
             break;
         }
+        it += 1;
         apply(l, h, alpha, p, q);
         let pq = dot_unknown(l, p, q);
         if pq <= 0.0 {
@@ -397,6 +518,7 @@ fn cg(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], r: &mut [f64], s
             }
         }
     }
+    it
 }
 
 /// 1D transfer weights: (fine offset from 2I, weight).

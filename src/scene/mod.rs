@@ -13,6 +13,7 @@
 //!   measured from the corner entrance `y = −W/2`).
 
 pub mod profile;
+pub mod walls;
 
 use crate::fluid::grid::{Geometry, Row};
 

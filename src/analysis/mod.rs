@@ -1,0 +1,3 @@
+//! Offline analysis: replay MCAP logs into time series.
+
+pub mod replay;

@@ -1,0 +1,68 @@
+//! Read an MCAP scalar log (as written by [`crate::record::mcap_sink`]) back into series.
+
+use crate::error::{Error, Result};
+use crate::record::mcap_sink::{decode_f64ma, F64MA_NAME};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One scalar series: simulated times, steps and values, in log order.
+#[derive(Clone, Debug, Default)]
+pub struct Series {
+    pub t: Vec<f64>,
+    pub step: Vec<u32>,
+    pub v: Vec<f64>,
+}
+
+impl Series {
+    pub fn last(&self) -> Option<f64> {
+        self.v.last().copied()
+    }
+}
+
+/// A replayed log: series by name (topic without the leading '/') and the metadata.
+#[derive(Clone, Debug, Default)]
+pub struct Log {
+    pub series: BTreeMap<String, Series>,
+    pub metadata: BTreeMap<String, String>,
+}
+
+impl Log {
+    pub fn get(&self, name: &str) -> Result<&Series> {
+        self.series.get(name).ok_or_else(|| Error::Mcap(format!("series {name:?} not in the log")))
+    }
+}
+
+/// Read the whole log. Works on files without a summary (a run that was cut short) too, since
+/// it streams the records linearly.
+pub fn read(path: impl AsRef<Path>) -> Result<Log> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let err = |e: mcap::McapError| Error::Mcap(format!("{}: {e}", path.display()));
+    let mut log = Log::default();
+    for m in mcap::MessageStream::new(&bytes).map_err(err)? {
+        let m = m.map_err(err)?;
+        let schema_ok = m.channel.schema.as_ref().is_some_and(|s| s.name == F64MA_NAME);
+        if !schema_ok || m.channel.message_encoding != "cdr" {
+            continue;
+        }
+        let Some(vals) = decode_f64ma(&m.data) else {
+            return Err(Error::Mcap(format!("{}: undecodable message on {}", path.display(), m.channel.topic)));
+        };
+        let name = m.channel.topic.trim_start_matches('/').to_string();
+        let s = log.series.entry(name).or_default();
+        s.t.push(m.log_time as f64 * 1e-9);
+        s.step.push(m.sequence);
+        s.v.push(vals.first().copied().unwrap_or(f64::NAN));
+    }
+    if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
+        let _ = summary; // metadata is read through the linear stream below
+    }
+    for rec in mcap::read::LinearReader::new(&bytes).map_err(err)? {
+        if let Ok(mcap::records::Record::Metadata(md)) = rec {
+            if md.name == "capsule-view" {
+                log.metadata.extend(md.metadata);
+            }
+        }
+    }
+    Ok(log)
+}

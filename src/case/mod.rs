@@ -1,0 +1,346 @@
+//! What to simulate: the TOML case schema, its validation, and the resolved solver parameters.
+//!
+//! Every section rejects unknown fields. Validation names the field, the value and the allowed
+//! range, and runs before anything is allocated. Dimensionless groups (SPEC.md): the user gives
+//! the channel Reynolds number `Re = ρ U0 W/μ`; the solver uses `Re_a = Re/3` (W = 3a).
+//! Resolution is given as cells per capsule diameter `2a`; cells across the duct are 1.5 × that.
+
+use crate::error::{Error, Result};
+use crate::fluid::grid::Geometry;
+use crate::scene::{self, W};
+use serde::Deserialize;
+use std::path::Path;
+
+/// A whole case file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    /// Short name; recordings default to `recordings/<name>.rrd`.
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub physics: Physics,
+    pub geometry: GeometrySpec,
+    #[serde(default)]
+    pub numerics: Numerics,
+    #[serde(default)]
+    pub output: Output,
+    pub stop: Stop,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Physics {
+    /// Channel Reynolds number ρ U0 W / μ.
+    pub re: f64,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum GeometryKind {
+    Duct,
+    Corner,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GeometrySpec {
+    pub kind: GeometryKind,
+    /// Duct: periodic length along the axis, in a.
+    pub length: Option<f64>,
+    /// Corner: primary arm from the inlet plane to the corner entrance, in a.
+    pub inlet_length: Option<f64>,
+    /// Corner: secondary arm from the corner exit to the outlet plane, in a.
+    pub outlet_length: Option<f64>,
+}
+
+/// How the flow starts.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Initial {
+    /// Fluid at rest (the duct is then driven to its flow rate at once).
+    Rest,
+    /// The developed duct profile in every straight arm, projected (default).
+    #[default]
+    Developed,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Numerics {
+    pub cells_per_diameter: u32,
+    /// Advective CFL number: Δt = cfl · h / max(|u| + |v| + |w|).
+    pub cfl: f64,
+    /// Upper bound on Δt (a/U0).
+    pub dt_max: f64,
+    /// max|∇·u| after each projection, in units of U0/h.
+    pub div_tol: f64,
+    /// Relative residual tolerance of the implicit viscous solves.
+    pub visc_tol: f64,
+    pub max_cycles: u32,
+    pub initial: Initial,
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Numerics {
+            // 16 cells per diameter = 24 across the duct: fast previews, 0.2% duct error
+            cells_per_diameter: 16,
+            // 0.4 keeps SBDF2 with upwind-biased advection well inside its stability region
+            cfl: 0.4,
+            dt_max: 0.1,
+            div_tol: 1e-6,
+            visc_tol: 1e-6,
+            max_cycles: 50,
+            initial: Initial::Developed,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Output {
+    /// Scalars every this many steps.
+    pub scalars_every: u64,
+    /// Mid-plane slice every this much simulated time (0 = never).
+    pub slice_interval: f64,
+    /// Colour range of the speed slice, in U0.
+    pub speed_range: [f64; 2],
+    /// Log the duct walls.
+    pub walls: bool,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        // the duct centreline speed is 2.096 U0: [0, 2.2] keeps one fixed scale for all scenes
+        Output { scalars_every: 1, slice_interval: 0.5, speed_range: [0.0, 2.2], walls: true }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stop {
+    /// End time in a/U0.
+    pub t_end: f64,
+    #[serde(default = "default_max_steps")]
+    pub max_steps: u64,
+    /// Stop early once max|∂u/∂t| falls below this (a steady state).
+    pub steady_tol: Option<f64>,
+    /// Speed (in U0) above which the run is declared unstable.
+    #[serde(default = "default_max_speed")]
+    pub max_speed: f64,
+}
+
+fn default_max_steps() -> u64 {
+    10_000_000
+}
+fn default_max_speed() -> f64 {
+    50.0
+}
+
+/// Parameters derived from a valid case.
+#[derive(Clone, Debug)]
+pub struct Resolved {
+    pub n_across: usize,
+    pub h: f64,
+    pub re_a: f64,
+    pub geometry: Geometry,
+    pub cells: usize,
+    pub bounding_box_cells: usize,
+    pub multigrid_levels: usize,
+    pub memory_bytes: usize,
+    /// Δt from the CFL number with the developed-flow speed (a/U0).
+    pub dt_cfl: f64,
+    /// The explicit viscous limit that the implicit scheme does *not* need (for information).
+    pub dt_viscous_explicit: f64,
+}
+
+impl Case {
+    /// Read and validate a case file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Case> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Case::parse(&text, &path.display().to_string())
+    }
+
+    /// Parse and validate case text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Case> {
+        let case: Case =
+            toml::from_str(text).map_err(|e| Error::Parse { path: origin.to_string(), message: e.to_string() })?;
+        case.validate()?;
+        Ok(case)
+    }
+
+    /// Check every field; the first violation is reported.
+    pub fn validate(&self) -> Result<()> {
+        if self.name.is_empty()
+            || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+        {
+            return Err(Error::case("name", format!("{:?}", self.name), "a non-empty name of letters, digits, '_', '-', '.'"));
+        }
+        range("physics.re", self.physics.re, 0.0, false, 200.0, "0 < re ≤ 200 (channel Reynolds number ρU0W/μ)")?;
+        let g = &self.geometry;
+        match g.kind {
+            GeometryKind::Duct => {
+                let len = g.length.ok_or_else(|| Error::case("geometry.length", "missing", "required for kind = \"duct\": periodic length in a, a whole number 1 ≤ length ≤ 1000"))?;
+                whole("geometry.length", len, 1.0, 1000.0)?;
+                for (f, v) in [("geometry.inlet_length", g.inlet_length), ("geometry.outlet_length", g.outlet_length)] {
+                    if let Some(v) = v {
+                        return Err(Error::case(f, v, "only for kind = \"corner\""));
+                    }
+                }
+            }
+            GeometryKind::Corner => {
+                for f in ["geometry.inlet_length", "geometry.outlet_length"] {
+                    let v = if f.ends_with("inlet_length") { g.inlet_length } else { g.outlet_length };
+                    let v = v.ok_or_else(|| Error::case(f, "missing", "required for kind = \"corner\": arm length in a, a whole number W = 3 ≤ length ≤ 1000"))?;
+                    whole(f, v, W, 1000.0)?;
+                }
+                if let Some(v) = g.length {
+                    return Err(Error::case("geometry.length", v, "only for kind = \"duct\""));
+                }
+            }
+        }
+        let n = &self.numerics;
+        let cpd = n.cells_per_diameter;
+        if !(4..=128).contains(&cpd) || !cpd.is_power_of_two() {
+            return Err(Error::case(
+                "numerics.cells_per_diameter",
+                cpd,
+                "one of 4, 8, 16, 32, 64, 128 (cells across the duct = 1.5 × that = 3·2^k, so that every multigrid level stays face-aligned down to 3 cells across)",
+            ));
+        }
+        range("numerics.cfl", n.cfl, 0.0, false, 1.0, "0 < cfl ≤ 1")?;
+        range("numerics.dt_max", n.dt_max, 0.0, false, 10.0, "0 < dt_max ≤ 10 (a/U0)")?;
+        range("numerics.div_tol", n.div_tol, 1e-13, true, 1e-3, "1e-13 ≤ div_tol ≤ 1e-3 (max |div u| in U0/h)")?;
+        range("numerics.visc_tol", n.visc_tol, 1e-13, true, 1e-2, "1e-13 ≤ visc_tol ≤ 1e-2")?;
+        if !(1..=1000).contains(&n.max_cycles) {
+            return Err(Error::case("numerics.max_cycles", n.max_cycles, "1 ≤ max_cycles ≤ 1000"));
+        }
+        let o = &self.output;
+        if o.scalars_every == 0 {
+            return Err(Error::case("output.scalars_every", 0, "≥ 1 (steps)"));
+        }
+        if !(o.slice_interval.is_finite() && o.slice_interval >= 0.0) {
+            return Err(Error::case("output.slice_interval", o.slice_interval, "≥ 0 (a/U0; 0 = no slices)"));
+        }
+        let [lo, hi] = o.speed_range;
+        if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
+            return Err(Error::case("output.speed_range", format!("[{lo}, {hi}]"), "[lo, hi] with 0 ≤ lo < hi (U0)"));
+        }
+        let s = &self.stop;
+        range("stop.t_end", s.t_end, 0.0, false, 1e6, "0 < t_end ≤ 1e6 (a/U0)")?;
+        if s.max_steps == 0 {
+            return Err(Error::case("stop.max_steps", 0, "≥ 1"));
+        }
+        if let Some(t) = s.steady_tol {
+            range("stop.steady_tol", t, 0.0, false, 1.0, "0 < steady_tol ≤ 1 (max |∂u/∂t| in U0²/a)")?;
+        }
+        range("stop.max_speed", s.max_speed, 1.0, true, 1e6, "1 ≤ max_speed ≤ 1e6 (U0)")?;
+        Ok(())
+    }
+
+    /// Cells across the duct.
+    pub fn n_across(&self) -> usize {
+        (self.numerics.cells_per_diameter as usize * 3) / 2
+    }
+
+    /// The fluid geometry of this case.
+    pub fn geometry(&self) -> Geometry {
+        let n = self.n_across();
+        let g = &self.geometry;
+        match g.kind {
+            GeometryKind::Duct => scene::duct_geometry(n, g.length.unwrap_or(1.0)),
+            GeometryKind::Corner => {
+                scene::corner_geometry(n, g.inlet_length.unwrap_or(W), g.outlet_length.unwrap_or(W))
+            }
+        }
+    }
+
+    /// Derived parameters, without allocating the fields.
+    pub fn resolve(&self) -> Result<Resolved> {
+        let geometry = self.geometry();
+        let n = self.n_across();
+        let h = geometry.h;
+        let cells = geometry.cell_count();
+        let (x0, x1) = geometry.x_extent();
+        let bounding_box_cells = (x1 - x0) as usize * geometry.ny() * geometry.nz;
+        let mut levels = 1;
+        let mut g = geometry.clone();
+        while let Some(c) = g.coarsen() {
+            if c.nz < 3 {
+                break;
+            }
+            levels += 1;
+            g = c;
+        }
+        // arrays: 7 per velocity component (u, u_old, u*, N, N_old, rhs, force) + p, ψ, div,
+        // + multigrid residuals and coarse levels (≈ 1/7 extra each); faces ≈ cells
+        let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4);
+        let re_a = self.physics.re / 3.0;
+        // developed flow: |u| + |v| + |w| ≤ 2.1 U0 (duct centreline 2.096)
+        let dt_cfl = (self.numerics.cfl * h / 2.1).min(self.numerics.dt_max);
+        Ok(Resolved {
+            n_across: n,
+            h,
+            re_a,
+            geometry,
+            cells,
+            bounding_box_cells,
+            multigrid_levels: levels,
+            memory_bytes,
+            dt_cfl,
+            dt_viscous_explicit: re_a * h * h / 6.0,
+        })
+    }
+
+    /// Apply a command-line resolution override.
+    pub fn with_cells_per_diameter(mut self, cpd: Option<u32>) -> Result<Case> {
+        if let Some(c) = cpd {
+            self.numerics.cells_per_diameter = c;
+            self.validate()?;
+        }
+        Ok(self)
+    }
+}
+
+fn range(field: &str, v: f64, lo: f64, lo_incl: bool, hi: f64, allowed: &str) -> Result<()> {
+    let ok = v.is_finite() && (if lo_incl { v >= lo } else { v > lo }) && v <= hi;
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::case(field, v, allowed))
+    }
+}
+
+fn whole(field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    if !(v.is_finite() && v >= lo && v <= hi && v.fract() == 0.0) {
+        return Err(Error::case(
+            field,
+            v,
+            format!("a whole number of radii a with {lo} ≤ length ≤ {hi} (multigrid levels coarsen to h = a)"),
+        ));
+    }
+    Ok(())
+}
+
+impl std::fmt::Display for Resolved {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let g = &self.geometry;
+        let (x0, x1) = g.x_extent();
+        writeln!(f, "  cells across W        {} (h = {:.6} a)", self.n_across, self.h)?;
+        writeln!(f, "  grid (x × y × z)      {} × {} × {} cells (bounding box)", x1 - x0, g.ny(), g.nz)?;
+        writeln!(
+            f,
+            "  fluid cells           {} stored ({:.1}% of the bounding box's {})",
+            self.cells,
+            100.0 * self.cells as f64 / self.bounding_box_cells.max(1) as f64,
+            self.bounding_box_cells
+        )?;
+        writeln!(f, "  multigrid levels      {} (coarsest h = {:.3} a)", self.multigrid_levels, self.h * (1 << (self.multigrid_levels - 1)) as f64)?;
+        writeln!(f, "  memory estimate       {:.1} MiB", self.memory_bytes as f64 / (1024.0 * 1024.0))?;
+        writeln!(f, "  Re_a = Re/3           {:.6}", self.re_a)?;
+        writeln!(f, "  dt (advective CFL)    {:.6} a/U0 at the developed-flow speed", self.dt_cfl)?;
+        write!(f, "  dt explicit viscous   {:.3e} a/U0 (not needed: viscosity is implicit)", self.dt_viscous_explicit)
+    }
+}

@@ -1,0 +1,242 @@
+//! Command line (the only module that knows clap): `check`, `run`, `bench`.
+
+use anyhow::{Context, Result};
+use capsule_view::bench;
+use capsule_view::case::Case;
+use capsule_view::error::Error;
+use capsule_view::record::mcap_sink::McapSink;
+use capsule_view::record::rerun_sink::{RerunSink, Target};
+use capsule_view::record::Recorders;
+use capsule_view::sim::{Progress, Simulation};
+use clap::{Args, Parser, Subcommand};
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+#[derive(Parser)]
+#[command(name = "capsule-view", version, about = "Capsules in microfluidic channels: Navier–Stokes solver recording to Rerun and MCAP")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate a case file and print the resolved parameters.
+    Check {
+        case: PathBuf,
+        #[command(flatten)]
+        over: Overrides,
+    },
+    /// Run a case; writes a Rerun recording (or streams to a viewer) and an MCAP log.
+    Run {
+        case: PathBuf,
+        /// Save the Rerun recording to this .rrd file (default: recordings/<case>.rrd).
+        #[arg(long, conflicts_with_all = ["spawn", "connect"])]
+        save: Option<PathBuf>,
+        /// Spawn a Rerun viewer (the `rerun` executable on PATH) and stream to it.
+        #[arg(long, conflicts_with = "connect")]
+        spawn: bool,
+        /// Stream to a running viewer, e.g. 127.0.0.1:9876 or rerun+http://host:port/proxy.
+        #[arg(long)]
+        connect: Option<String>,
+        /// MCAP log path (default: beside the .rrd, or recordings/<case>.mcap when live).
+        #[arg(long)]
+        mcap: Option<PathBuf>,
+        #[command(flatten)]
+        over: Overrides,
+        /// Override stop.t_end.
+        #[arg(long)]
+        t_end: Option<f64>,
+        /// Plain progress lines even on a terminal.
+        #[arg(long)]
+        plain: bool,
+    },
+    /// Benchmark a full fluid step on the corner (not a test).
+    Bench {
+        /// Cells across the duct (3·2^k).
+        #[arg(long, value_delimiter = ',', default_value = "24,48")]
+        cells_across: Vec<usize>,
+        #[arg(long, default_value_t = 50.0)]
+        re: f64,
+        #[arg(long, default_value_t = 10)]
+        steps: usize,
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+    },
+}
+
+#[derive(Args)]
+struct Overrides {
+    /// Override numerics.cells_per_diameter (4, 8, 16, 32, 64, 128).
+    #[arg(long)]
+    cells_per_diameter: Option<u32>,
+}
+
+/// Entry point; returns the process exit code.
+pub fn main() -> i32 {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            match e.downcast_ref::<Error>() {
+                Some(Error::Case { .. }) | Some(Error::Parse { .. }) => 2,
+                Some(Error::Unstable { .. }) => 3,
+                _ => 1,
+            }
+        }
+    }
+}
+
+fn load(path: &Path, over: &Overrides) -> Result<Case> {
+    let case = Case::load(path)?;
+    Ok(case.with_cells_per_diameter(over.cells_per_diameter)?)
+}
+
+fn dispatch(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Check { case, over } => {
+            let c = load(&case, &over)?;
+            let r = c.resolve()?;
+            println!("case {} ({}): valid", c.name, case.display());
+            if !c.description.is_empty() {
+                println!("  {}", c.description);
+            }
+            println!("  geometry              {:?}, Re = {}", c.geometry.kind, c.physics.re);
+            println!("{r}");
+            println!("  stop                  t_end = {} a/U0, max_steps = {}, steady_tol = {:?}", c.stop.t_end, c.stop.max_steps, c.stop.steady_tol);
+            Ok(())
+        }
+        Command::Run { case, save, spawn, connect, mcap, over, t_end, plain } => {
+            let mut c = load(&case, &over)?;
+            if let Some(t) = t_end {
+                c.stop.t_end = t;
+                c.validate()?;
+            }
+            run(&c, save, spawn, connect, mcap, plain)
+        }
+        Command::Bench { cells_across, re, steps, repeats } => {
+            let bw = bench::copy_bandwidth();
+            println!("copy bandwidth (parallel, read+write): {:.2} GB/s", bw / 1e9);
+            println!("| cells across | fluid cells | step [ms] | Mcell-updates/s | advection [ms] | viscous [ms] | projection [ms] | traffic/step [MB] | effective BW [GB/s] | % of copy | visc cycles | p cycles |");
+            println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+            for n in cells_across {
+                let r = bench::run(n, re, 5, steps, repeats)?;
+                let tb: u64 = r.stage_bytes.iter().sum();
+                println!(
+                    "| {} | {} | {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.0}% | {:.1} | {:.1} |",
+                    r.n_across,
+                    r.cells,
+                    r.step_seconds * 1e3,
+                    r.cell_updates_per_second / 1e6,
+                    r.stage_seconds.advection * 1e3,
+                    r.stage_seconds.viscous * 1e3,
+                    r.stage_seconds.projection * 1e3,
+                    tb as f64 / 1e6,
+                    r.bandwidth / 1e9,
+                    100.0 * r.bandwidth / bw,
+                    r.mean_viscous_cycles,
+                    r.mean_pressure_cycles
+                );
+                let stage_bw = |b: u64, t: f64| b as f64 / t.max(1e-12) / 1e9;
+                println!(
+                    "|   by stage | | | | {:.2} GB/s | {:.2} GB/s | {:.2} GB/s | | | | | |",
+                    stage_bw(r.stage_bytes[0], r.stage_seconds.advection),
+                    stage_bw(r.stage_bytes[1], r.stage_seconds.viscous),
+                    stage_bw(r.stage_bytes[2], r.stage_seconds.projection)
+                );
+            }
+            Ok(())
+        }
+    }
+}
+
+fn run(case: &Case, save: Option<PathBuf>, spawn: bool, connect: Option<String>, mcap: Option<PathBuf>, plain: bool) -> Result<()> {
+    let default_rrd = PathBuf::from("recordings").join(format!("{}.rrd", case.name));
+    let live = spawn || connect.is_some();
+    let rrd = if live { None } else { Some(save.unwrap_or(default_rrd.clone())) };
+    let mcap_path = mcap.unwrap_or_else(|| rrd.as_ref().unwrap_or(&default_rrd).with_extension("mcap"));
+    for p in rrd.iter().chain(std::iter::once(&mcap_path)) {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating the output folder {}", dir.display()))?;
+        }
+    }
+    let resolved = case.resolve()?;
+    let target = match (&rrd, spawn, &connect) {
+        (Some(p), _, _) => Target::Save(p.clone()),
+        (None, true, _) => Target::Spawn,
+        (None, false, Some(a)) => Target::Connect(a.clone()),
+        (None, false, None) => Target::Save(default_rrd),
+    };
+    let rerun = match RerunSink::open(&target, &case.name) {
+        Ok(r) => Some(r),
+        Err(e) if live => {
+            eprintln!("warning: no Rerun viewer ({e}); the run goes on and writes the MCAP log only");
+            None
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let metadata = BTreeMap::from([
+        ("case".to_string(), case.name.clone()),
+        ("re".to_string(), case.physics.re.to_string()),
+        ("cells_per_diameter".to_string(), case.numerics.cells_per_diameter.to_string()),
+        ("cells_across".to_string(), resolved.n_across.to_string()),
+        ("geometry".to_string(), format!("{:?}", case.geometry.kind).to_lowercase()),
+        ("time_unit".to_string(), "a/U0 (message time 1 s = 1 a/U0)".to_string()),
+        ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+    ]);
+    let mcap_sink = McapSink::create(&mcap_path, metadata)?;
+    let mut rec = Recorders { rerun, mcap: Some(mcap_sink), memory: None, speed_range: case.output.speed_range };
+    let case_text = format!("# {}\n\n{}\n\nRe = {}, {} cells across W = 3a (h = {:.4} a), {} fluid cells.", case.name, case.description, case.physics.re, resolved.n_across, resolved.h, resolved.cells);
+    rec.begin(&resolved.geometry, &case_text, case.output.walls)?;
+
+    eprintln!("capsule-view: case {} — {} fluid cells ({} across), Re = {}, t_end = {}", case.name, resolved.cells, resolved.n_across, case.physics.re, case.stop.t_end);
+    let mut sim = Simulation::from_case(case)?;
+    let tty = std::io::stderr().is_terminal() && !plain;
+    let bar = if tty {
+        let pb = indicatif::ProgressBar::new((case.stop.t_end * 1000.0).ceil() as u64);
+        let style = indicatif::ProgressStyle::with_template("{bar:40} t = {msg} [{elapsed_precise} < {eta_precise}]")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+        pb.set_style(style);
+        Some(pb)
+    } else {
+        None
+    };
+    let mut last_line = std::time::Instant::now();
+    let mut last_frac = -1.0;
+    let mut report = |p: &Progress| {
+        if let Some(b) = &bar {
+            b.set_position((p.time * 1000.0) as u64);
+            b.set_message(format!("{:.3}/{} (step {}, dt {:.2e})", p.time, p.t_end, p.step, p.dt));
+        } else {
+            let frac = p.time / p.t_end;
+            if last_line.elapsed().as_secs_f64() >= 10.0 || frac - last_frac >= 0.1 || frac >= 1.0 {
+                let eta = if frac > 0.0 { p.wall_seconds * (1.0 - frac) / frac } else { 0.0 };
+                eprintln!("  step {:>7}  t = {:>9.4} / {}  dt = {:.3e}  wall {:.1} s  eta {:.1} s", p.step, p.time, p.t_end, p.dt, p.wall_seconds, eta);
+                last_line = std::time::Instant::now();
+                last_frac = frac;
+            }
+        }
+    };
+    let result = sim.run(&mut rec, &mut report);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    // flush everything whatever happened
+    let warnings = rec.finish();
+    match warnings {
+        Ok(w) => w.iter().for_each(|w| eprintln!("warning: {w}")),
+        Err(e) => eprintln!("error: closing the MCAP log: {e}"),
+    }
+    let summary = result?;
+    println!("done: {:?} after {} steps", summary.stop, summary.steps);
+    println!("  simulated time        {:.4} a/U0", summary.sim_time);
+    println!("  wall time             {:.2} s", summary.wall_seconds);
+    println!("  cell updates / s      {:.3e} ({} cells)", summary.cell_updates_per_second, summary.cells);
+    if let Some(p) = &rrd {
+        println!("  rerun recording       {}", p.display());
+    }
+    println!("  mcap log              {}", mcap_path.display());
+    Ok(())
+}

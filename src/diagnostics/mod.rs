@@ -1,0 +1,138 @@
+//! Pure functions of the state → numbers and arrays (no I/O).
+
+use crate::fluid::grid::{Geometry, Status, Var};
+use crate::fluid::{outlet_flux, section_flux, Fluid};
+use rayon::prelude::*;
+
+/// Scalar diagnostics of the flow after a step.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FluidScalars {
+    /// Flux through the inlet plane (corner) or through section y = 0 (duct), in U0 a².
+    pub flow_rate_in: f64,
+    /// Flux through the outlet plane (corner) or through the mid-length section (duct).
+    pub flow_rate_out: f64,
+    /// Largest speed at cell centres, in U0.
+    pub max_speed: f64,
+    /// max |∇·u| after the projection (the Poisson residual), in U0/a.
+    pub max_divergence: f64,
+    /// `½ Σ_faces u_f² h³`, in ρ U0² a³.
+    pub kinetic_energy: f64,
+    /// max |u^{n+1} − u^n| / Δt, in U0²/a (0 on a steady state).
+    pub rate_of_change: f64,
+    pub dt: f64,
+    pub pressure_cycles: f64,
+    pub pressure_residual: f64,
+    /// Sum of the three components' V-cycles.
+    pub viscous_cycles: f64,
+    /// Largest final relative residual of the three viscous solves.
+    pub viscous_residual: f64,
+    /// Driving pressure gradient of the periodic duct (0 for the corner), in μU0/a².
+    pub drive_gradient: f64,
+}
+
+/// Compute the scalar diagnostics of the current state.
+pub fn fluid_scalars(f: &Fluid) -> FluidScalars {
+    let geo = &f.geo;
+    let (qin, qout) = if geo.periodic_y {
+        let lv = f.layout(Var::V);
+        (section_flux(geo, lv, &f.vel[1], 0).0, section_flux(geo, lv, &f.vel[1], geo.ny() as i32 / 2).0)
+    } else {
+        (inlet_flux(f), outlet_flux(geo, f.layout(Var::U), &f.vel[0]))
+    };
+    let h3 = geo.h.powi(3);
+    let ke = 0.5 * h3 * f.vel.iter().map(|v| v.par_iter().map(|x| x * x).sum::<f64>()).sum::<f64>();
+    let st = &f.last;
+    FluidScalars {
+        flow_rate_in: qin,
+        flow_rate_out: qout,
+        max_speed: max_speed(f),
+        max_divergence: st.pressure.residual,
+        kinetic_energy: ke,
+        rate_of_change: f.rate_of_change(),
+        dt: st.dt,
+        pressure_cycles: st.pressure.cycles as f64,
+        pressure_residual: st.pressure.residual,
+        viscous_cycles: st.visc.iter().map(|s| s.cycles as f64).sum(),
+        viscous_residual: st.visc.iter().map(|s| s.residual / (s.target.max(1e-300) / f.cfg.visc_tol)).fold(0.0, f64::max),
+        drive_gradient: f.drive,
+    }
+}
+
+/// Flux through the inflow plane (the fixed v faces of row 0).
+pub fn inlet_flux(f: &Fluid) -> f64 {
+    let l = f.layout(Var::V);
+    let h2 = f.geo.h * f.geo.h;
+    l.columns
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.j == 0 && c.status == Status::Fixed)
+        .map(|(c, _)| f.vel[1][l.base(c as u32)..l.base(c as u32) + l.nzv].iter().sum::<f64>() * h2)
+        .sum()
+}
+
+/// Cell-centred velocity of cell column `c` at layer k.
+fn cell_velocity(f: &Fluid, c: u32, k: usize) -> [f64; 3] {
+    let (lp, lu, lv, lw) = (f.layout(Var::P), f.layout(Var::U), f.layout(Var::V), f.layout(Var::W));
+    let col = &lp.columns[c as usize];
+    let (i, j) = (col.i, col.j);
+    let u = 0.5 * (f.vel[0][lu.base_at(i, j) + k] + f.vel[0][lu.base_at(i + 1, j) + k]);
+    let v = 0.5 * (f.vel[1][lv.base_at(i, j) + k] + f.vel[1][lv.base_at(i, j + 1) + k]);
+    let wb = lw.base(c);
+    let w = 0.5 * (f.vel[2][wb + k] + f.vel[2][wb + k + 1]);
+    [u, v, w]
+}
+
+/// Largest speed at cell centres (NaN if any velocity is NaN).
+pub fn max_speed(f: &Fluid) -> f64 {
+    let lp = f.layout(Var::P);
+    (0..lp.columns.len() as u32)
+        .into_par_iter()
+        .with_min_len(64)
+        .map(|c| {
+            (0..lp.nzv).fold(0.0f64, |m, k| {
+                let [u, v, w] = cell_velocity(f, c, k);
+                let s = (u * u + v * v + w * w).sqrt();
+                if s.is_nan() || m.is_nan() {
+                    f64::NAN
+                } else {
+                    m.max(s)
+                }
+            })
+        })
+        .reduce(|| 0.0, |a, b| if a.is_nan() || b.is_nan() { f64::NAN } else { a.max(b) })
+}
+
+/// Size of the mid-plane image: (width = x cells, height = y cells).
+pub fn slice_size(geo: &Geometry) -> (usize, usize) {
+    let (x0, x1) = geo.x_extent();
+    ((x1 - x0) as usize, geo.ny())
+}
+
+/// Speed on the mid-plane z = 0 at cell centres (x, y), written row by row with +y up
+/// (image row 0 = the highest y); 0 outside the fluid. z = 0 is a face plane (nz even): u and
+/// v are averaged over the two cells that share it, w is read on it.
+pub fn midplane_speed(f: &Fluid, out: &mut [f32]) {
+    let geo = &f.geo;
+    let (w, hgt) = slice_size(geo);
+    let (x0, _) = geo.x_extent();
+    let lp = f.layout(Var::P);
+    out.iter_mut().for_each(|v| *v = 0.0);
+    let k1 = geo.nz / 2;
+    let k0 = k1.saturating_sub(1);
+    for (c, col) in lp.columns.iter().enumerate() {
+        let a = cell_velocity(f, c as u32, k0);
+        let b = cell_velocity(f, c as u32, k1);
+        let (u, v) = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]));
+        let ww = f.vel[2][f.layout(Var::W).base(c as u32) + k1];
+        let px = (col.i - x0) as usize;
+        let row = hgt - 1 - col.j as usize;
+        if px < w {
+            out[row * w + px] = (u * u + v * v + ww * ww).sqrt() as f32;
+        }
+    }
+}
+
+/// Max |∇·u| of the current velocity, recomputed from the faces.
+pub fn recompute_divergence(f: &mut Fluid) -> f64 {
+    f.divergence()
+}

@@ -1,0 +1,116 @@
+//! MCAP log of the scalar series.
+//!
+//! One channel per series, topic `/<series name>`, schema `std_msgs/msg/Float64MultiArray`
+//! (schema encoding `ros2msg`, message encoding `cdr`, XCDR1 little-endian, empty layout, one
+//! value): the stock Rerun viewer plots these as time series on opening the file, Foxglove and
+//! the Python `mcap` + `mcap-ros2-support` readers decode them. Message `log_time` =
+//! `publish_time` = simulated time in nanoseconds of a/U0 (so t = 1 a/U0 shows as 1 s),
+//! `sequence` = step. A metadata record `capsule-view` holds the case and its parameters.
+
+use crate::error::{Error, Result};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// The ROS 2 message definition of `std_msgs/msg/Float64MultiArray` with its dependencies.
+pub const F64MA_SCHEMA: &str = "MultiArrayLayout layout\nfloat64[] data\n================================================================================\nMSG: std_msgs/MultiArrayLayout\nMultiArrayDimension[] dim\nuint32 data_offset\n================================================================================\nMSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride\n";
+pub const F64MA_NAME: &str = "std_msgs/msg/Float64MultiArray";
+
+/// CDR (XCDR1 LE) encoding of a Float64MultiArray with an empty layout.
+pub fn encode_f64ma(values: &[f64], out: &mut Vec<u8>) {
+    out.clear();
+    out.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]); // encapsulation: CDR_LE
+    out.extend_from_slice(&0u32.to_le_bytes()); // layout.dim: length 0
+    out.extend_from_slice(&0u32.to_le_bytes()); // layout.data_offset
+    out.extend_from_slice(&(values.len() as u32).to_le_bytes()); // data: length
+    out.extend_from_slice(&[0u8; 4]); // align the doubles to 8 (from the payload start)
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+}
+
+/// Decode what [`encode_f64ma`] writes (also any empty-layout Float64MultiArray).
+pub fn decode_f64ma(buf: &[u8]) -> Option<Vec<f64>> {
+    let p = buf.get(4..)?;
+    let rd = |o: usize| -> Option<usize> { Some(u32::from_le_bytes(p.get(o..o + 4)?.try_into().ok()?) as usize) };
+    if rd(0)? != 0 {
+        return None;
+    }
+    let n = rd(8)?;
+    let data = p.get(16..16 + 8 * n)?;
+    Some(data.chunks_exact(8).filter_map(|c| c.try_into().ok().map(f64::from_le_bytes)).collect())
+}
+
+/// Writer of the scalar log.
+pub struct McapSink {
+    path: PathBuf,
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    schema: u16,
+    channels: BTreeMap<String, u16>,
+    buf: Vec<u8>,
+}
+
+fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
+    Error::Mcap(format!("{}: {e}", path.display()))
+}
+
+impl McapSink {
+    pub fn create(path: impl AsRef<Path>, metadata: BTreeMap<String, String>) -> Result<McapSink> {
+        let path = path.as_ref().to_path_buf();
+        let file = File::create(&path).map_err(|e| Error::io(&path, e))?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0) // deterministic, no worker threads
+            .profile("")
+            .create(BufWriter::new(file))
+            .map_err(|e| mcap_err(&path, e))?;
+        let schema = writer.add_schema(F64MA_NAME, "ros2msg", F64MA_SCHEMA.as_bytes()).map_err(|e| mcap_err(&path, e))?;
+        writer
+            .write_metadata(&mcap::records::Metadata { name: "capsule-view".into(), metadata })
+            .map_err(|e| mcap_err(&path, e))?;
+        Ok(McapSink { path, writer: Some(writer), schema, channels: BTreeMap::new(), buf: Vec::with_capacity(32) })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Write one value of series `name` at simulated time `t`.
+    pub fn write(&mut self, name: &str, step: u64, t: f64, value: f64) -> Result<()> {
+        let Some(w) = self.writer.as_mut() else { return Ok(()) };
+        let path = &self.path;
+        let id = match self.channels.get(name) {
+            Some(&id) => id,
+            None => {
+                let topic = format!("/{name}");
+                let id = w.add_channel(self.schema, &topic, "cdr", &BTreeMap::new()).map_err(|e| mcap_err(path, e))?;
+                self.channels.insert(name.to_string(), id);
+                id
+            }
+        };
+        encode_f64ma(&[value], &mut self.buf);
+        let ns = (t * 1e9).round().max(0.0) as u64;
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader { channel_id: id, sequence: step as u32, log_time: ns, publish_time: ns },
+            &self.buf,
+        )
+        .map_err(|e| mcap_err(path, e))
+    }
+
+    /// Flush buffered chunks to the file (readable by a linear reader up to here).
+    pub fn flush(&mut self) -> Result<()> {
+        if let Some(w) = self.writer.as_mut() {
+            w.flush().map_err(|e| mcap_err(&self.path, e))?;
+        }
+        Ok(())
+    }
+
+    /// Write the summary and footer.
+    pub fn finish(&mut self) -> Result<()> {
+        if let Some(mut w) = self.writer.take() {
+            w.finish().map_err(|e| mcap_err(&self.path, e))?;
+        }
+        Ok(())
+    }
+}

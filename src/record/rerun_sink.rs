@@ -1,0 +1,126 @@
+//! Rerun sink: walls, mid-plane slice, scalar series.
+//!
+//! Deterministic files: the recording id is the case name and the wall-clock `log_time`
+//! timeline is off; data carry the `step` (sequence) and `sim_time` (duration, 1 s = 1 a/U0)
+//! timelines.
+
+use super::paths;
+use crate::error::{Error, Result};
+use crate::fluid::grid::Geometry;
+use crate::scene::walls::wall_quads;
+use rerun::components::Colormap;
+use rerun::{ChannelDatatype, DepthImage, ImageFormat, Mesh3D, RecordingStream, RecordingStreamBuilder};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Where the Rerun data go.
+#[derive(Clone, Debug)]
+pub enum Target {
+    Save(PathBuf),
+    Spawn,
+    Connect(String),
+}
+
+pub struct RerunSink {
+    rec: RecordingStream,
+    live: bool,
+    bytes: Vec<u8>,
+}
+
+fn rr<E: std::fmt::Display>(e: E) -> Error {
+    Error::Record(e.to_string())
+}
+
+impl RerunSink {
+    /// Open the sink. `spawn` fails at once when no `rerun` viewer executable is found; an
+    /// unreachable `connect` address only shows when flushing (reported by [`RerunSink::finish`]).
+    pub fn open(target: &Target, recording_id: &str) -> Result<RerunSink> {
+        let b = RecordingStreamBuilder::new("capsule_view").recording_id(recording_id);
+        let (rec, live) = match target {
+            Target::Save(p) => (b.save(p).map_err(rr)?, false),
+            Target::Spawn => (b.spawn().map_err(rr)?, true),
+            Target::Connect(addr) => {
+                let url = if addr.contains("://") { addr.clone() } else { format!("rerun+http://{addr}/proxy") };
+                (b.connect_grpc_opts(url).map_err(rr)?, true)
+            }
+        };
+        rec.set_log_time_enabled(false);
+        Ok(RerunSink { rec, live, bytes: Vec::new() })
+    }
+
+    /// In-memory sink for tests: returns the sink and its storage.
+    pub fn memory(recording_id: &str) -> Result<(RerunSink, rerun::sink::MemorySinkStorage)> {
+        let (rec, storage) = RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).memory().map_err(rr)?;
+        rec.set_log_time_enabled(false);
+        Ok((RerunSink { rec, live: false, bytes: Vec::new() }, storage))
+    }
+
+    fn time(&self, step: u64, t: f64) {
+        self.rec.set_time_sequence(paths::TIMELINE_STEP, step as i64);
+        self.rec.set_duration_secs(paths::TIMELINE_SIM, t);
+    }
+
+    /// Static content: walls, the case text, the slice colour scale, series styling.
+    pub fn begin(&mut self, geo: &Geometry, case_text: &str, speed_range: [f64; 2], walls: bool) -> Result<()> {
+        if walls {
+            let quads = wall_quads(geo);
+            let mut pos = Vec::with_capacity(quads.len() * 4);
+            let mut tri = Vec::with_capacity(quads.len() * 2);
+            for q in &quads {
+                let b = pos.len() as u32;
+                pos.extend(q.iter().map(|p| [p[0] as f32, p[1] as f32, p[2] as f32]));
+                tri.push([b, b + 1, b + 2]);
+                tri.push([b, b + 2, b + 3]);
+            }
+            self.rec
+                .log_static(
+                    paths::WALLS,
+                    &Mesh3D::new(pos)
+                        .with_triangle_indices(tri)
+                        .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(170, 180, 200, 50)),
+                )
+                .map_err(rr)?;
+        }
+        self.rec.log_static(paths::CASE_TEXT, &rerun::TextDocument::new(case_text.to_string())).map_err(rr)?;
+        let legend = format!(
+            "Mid-plane z = 0, speed |u| in U0. Colour map: viridis, fixed range [{:.3}, {:.3}] U0 \
+             (dark = {:.3}, yellow = {:.3}); pixels outside the fluid are 0. Image row 0 is the \
+             highest y; one pixel per cell.",
+            speed_range[0], speed_range[1], speed_range[0], speed_range[1]
+        );
+        self.rec.log_static(paths::SLICE_LEGEND, &rerun::TextDocument::new(legend)).map_err(rr)?;
+        for (name, unit, what) in paths::FLUID_SERIES {
+            self.rec
+                .log_static(name, &rerun::SeriesLines::new().with_names([format!("{name} [{unit}]: {what}")]))
+                .map_err(rr)?;
+        }
+        Ok(())
+    }
+
+    pub fn scalars(&mut self, step: u64, t: f64, values: &[f64]) -> Result<()> {
+        self.time(step, t);
+        for ((name, _, _), v) in paths::FLUID_SERIES.iter().zip(values) {
+            self.rec.log(*name, &rerun::Scalars::single(*v)).map_err(rr)?;
+        }
+        Ok(())
+    }
+
+    pub fn slice(&mut self, step: u64, t: f64, width: usize, height: usize, data: &[f32], range: [f64; 2]) -> Result<()> {
+        self.time(step, t);
+        self.bytes.clear();
+        self.bytes.extend(data.iter().flat_map(|v| v.to_le_bytes()));
+        let img = DepthImage::new(self.bytes.clone(), ImageFormat::depth([width as u32, height as u32], ChannelDatatype::F32))
+            .with_colormap(Colormap::Viridis)
+            .with_depth_range([range[0], range[1]]);
+        self.rec.log(paths::SLICE_SPEED, &img).map_err(rr)
+    }
+
+    /// Flush and close. For a live viewer that cannot be reached this returns an error that
+    /// callers report as a warning.
+    pub fn finish(self) -> Result<()> {
+        let timeout = if self.live { Duration::from_secs(5) } else { Duration::from_secs(600) };
+        let r = self.rec.flush_with_timeout(timeout).map_err(|e| Error::Record(format!("flushing the Rerun stream: {e}")));
+        drop(self.rec);
+        r
+    }
+}
