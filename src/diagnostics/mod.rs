@@ -40,7 +40,7 @@ pub fn fluid_scalars(f: &Fluid) -> FluidScalars {
         (inlet_flux(f), outlet_flux(geo, f.layout(Var::U), &f.vel[0]))
     };
     let h3 = geo.h.powi(3);
-    let ke = 0.5 * h3 * f.vel.iter().map(|v| v.par_iter().map(|x| x * x).sum::<f64>()).sum::<f64>();
+    let ke = 0.5 * h3 * f.vel.iter().map(|v| deterministic_sum_sq(v)).sum::<f64>();
     let st = &f.last;
     FluidScalars {
         flow_rate_in: qin,
@@ -56,6 +56,13 @@ pub fn fluid_scalars(f: &Fluid) -> FluidScalars {
         viscous_residual: st.visc.iter().map(|s| s.residual / (s.target.max(1e-300) / f.cfg.visc_tol)).fold(0.0, f64::max),
         drive_gradient: f.drive,
     }
+}
+
+/// Σ x², in parallel over fixed chunks whose partial sums are added in order (reproducible
+/// bit for bit, unlike a work-stealing reduction).
+fn deterministic_sum_sq(v: &[f64]) -> f64 {
+    let parts: Vec<f64> = v.par_chunks(8192).map(|c| c.iter().map(|x| x * x).sum::<f64>()).collect();
+    parts.iter().sum()
 }
 
 /// Flux through the inflow plane (the fixed v faces of row 0).

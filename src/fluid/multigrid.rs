@@ -311,11 +311,13 @@ pub fn max_unknown(l: &Layout, v: &[f64]) -> f64 {
         .reduce(|| 0.0, f64::max)
 }
 
+/// Dot product over the unknown slots, summed serially in a fixed order: a parallel float sum
+/// would depend on rayon's work stealing and make runs irreproducible (it only runs on the
+/// small coarsest level).
 fn dot_unknown(l: &Layout, a: &[f64], b: &[f64]) -> f64 {
     let (k0, k1) = l.k_range();
     l.unknown
-        .par_iter()
-        .with_min_len(PAR_MIN)
+        .iter()
         .map(|&c| {
             let o = l.base(c);
             (k0..k1).map(|k| a[o + k] * b[o + k]).sum::<f64>()

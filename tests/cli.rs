@@ -1,0 +1,186 @@
+//! End to end: the binary runs a short corner case, writes a Rerun recording and an MCAP log;
+//! the log replays into the expected series with the physics they must show; the recording
+//! decodes with the expected entities; every case in cases/ passes `check`; invalid cases are
+//! rejected with the field named and no panic.
+
+use capsule_view::analysis::replay;
+use capsule_view::record::paths;
+use rerun::external::re_log_encoding::DecoderApp;
+use rerun::log::{Chunk, LogMsg};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_capsule-view"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("capsule-view-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+/// Every scalar value of every entity in an .rrd, in file order.
+fn rrd_scalars(path: &Path) -> BTreeMap<String, Vec<f64>> {
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut out: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for msg in DecoderApp::decode_eager(file).unwrap() {
+        if let LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
+            let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+            let c = rerun::Scalars::descriptor_scalars().component;
+            let e = out.entry(chunk.entity_path().to_string()).or_default();
+            for b in chunk.iter_component::<rerun::components::Scalar>(c) {
+                e.extend(b.iter().map(|s| s.0 .0));
+            }
+        }
+    }
+    out
+}
+
+fn run_smoke(rrd: &Path, mcap: &Path) {
+    let out = bin()
+        .args(["run", "cases/smoke.toml", "--plain", "--save"])
+        .arg(rrd)
+        .arg("--mcap")
+        .arg(mcap)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "run failed: {stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("cell updates / s"), "no summary: {stdout}");
+}
+
+#[test]
+fn smoke_run_records_and_replays() {
+    let (rrd, mcap) = (tmp("smoke.rrd"), tmp("smoke.mcap"));
+    run_smoke(&rrd, &mcap);
+
+    // --- MCAP replay: physics, not bytes
+    let log = replay::read(&mcap).unwrap();
+    assert_eq!(log.metadata.get("case").map(String::as_str), Some("smoke"));
+    for (name, _, _) in paths::FLUID_SERIES {
+        assert!(log.series.contains_key(name), "missing series {name}");
+    }
+    let qin = log.get("fluid/flow_rate_in").unwrap();
+    let qout = log.get("fluid/flow_rate_out").unwrap();
+    let div = log.get("fluid/max_divergence").unwrap();
+    let dt = log.get("solver/dt").unwrap();
+    let n = qin.v.len();
+    assert!(n > 10);
+    assert!(qin.t.windows(2).all(|w| w[1] > w[0]), "sim time not increasing");
+    assert!((qin.t[n - 1] - 3.0).abs() < 1e-9, "run did not land on t_end: {}", qin.t[n - 1]);
+    // the message times are the sum of the logged steps
+    let tsum: f64 = dt.v.iter().sum();
+    assert!((tsum - 3.0).abs() < 1e-6, "sum of dt {tsum}");
+    let h = 3.0 / 12.0;
+    for i in 0..n {
+        assert!((qin.v[i] - 9.0).abs() < 1e-10, "inflow {}", qin.v[i]);
+        assert!((qout.v[i] - qin.v[i]).abs() / 9.0 < 1e-6, "outflow {} vs inflow {}", qout.v[i], qin.v[i]);
+        assert!(div.v[i] <= 1e-6 / h, "max div {}", div.v[i]);
+    }
+    let speed = log.get("fluid/max_speed").unwrap();
+    assert!(speed.v.iter().all(|s| *s > 1.5 && *s < 3.0));
+
+    // --- Rerun recording: entities and counts
+    let file = std::io::BufReader::new(std::fs::File::open(&rrd).unwrap());
+    let mut rows: BTreeMap<String, usize> = BTreeMap::new();
+    let mut walls_triangles = 0;
+    let mut slice_bytes = Vec::new();
+    let mut app_ok = false;
+    for msg in DecoderApp::decode_eager(file).unwrap() {
+        match msg.unwrap() {
+            LogMsg::SetStoreInfo(info) => app_ok |= info.info.application_id().as_str() == "capsule_view",
+            LogMsg::ArrowMsg(_, arrow) => {
+                let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+                let path = chunk.entity_path().to_string();
+                *rows.entry(path.clone()).or_default() += chunk.num_rows();
+                if path == format!("/{}", paths::WALLS) {
+                    assert!(chunk.is_static());
+                    let c = rerun::Mesh3D::descriptor_triangle_indices().component;
+                    for b in chunk.iter_component::<rerun::components::TriangleIndices>(c) {
+                        walls_triangles += b.len();
+                    }
+                }
+                if path == format!("/{}", paths::SLICE_SPEED) {
+                    let c = rerun::DepthImage::descriptor_buffer().component;
+                    for b in chunk.iter_component::<rerun::components::ImageBuffer>(c) {
+                        for img in b.iter() {
+                            slice_bytes.push(img.0.len());
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    assert!(app_ok, "no store info");
+    assert!(walls_triangles >= 12, "walls: {walls_triangles} triangles");
+    // slices at t = 0, 0.5, ..., 3.0
+    assert_eq!(slice_bytes.len(), 7, "slices: {slice_bytes:?}");
+    // smoke geometry: x extent 12 + 36 cells, y = 24 + 12 rows, f32
+    assert!(slice_bytes.iter().all(|&b| b == 48 * 36 * 4));
+    let scal = rows.get("/fluid/max_speed").copied().unwrap_or(0);
+    assert_eq!(scal, n + 1, "scalar rows: {scal} (+1 static styling row)");
+
+    // --- determinism: a second run writes the same MCAP
+    let (rrd2, mcap2) = (tmp("smoke2.rrd"), tmp("smoke2.mcap"));
+    run_smoke(&rrd2, &mcap2);
+    assert_eq!(std::fs::read(&mcap).unwrap(), std::fs::read(&mcap2).unwrap(), "MCAP not deterministic");
+    // the .rrd carries random chunk and row ids, so compare its content
+    let (a, b) = (rrd_scalars(&rrd), rrd_scalars(&rrd2));
+    assert!(a.get("/fluid/max_speed").is_some_and(|v| v.len() == n));
+    assert_eq!(a, b, "recorded scalars differ between two runs of the same case");
+}
+
+#[test]
+fn every_case_file_passes_check() {
+    let mut n = 0;
+    for e in std::fs::read_dir("cases").unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().and_then(|x| x.to_str()) != Some("toml") {
+            continue;
+        }
+        let out = bin().arg("check").arg(&p).output().unwrap();
+        assert!(out.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&out.stderr));
+        let s = String::from_utf8_lossy(&out.stdout);
+        assert!(s.contains("fluid cells") && s.contains("memory estimate") && s.contains("dt (advective CFL)"), "{s}");
+        n += 1;
+    }
+    assert!(n >= 5);
+}
+
+#[test]
+fn invalid_cases_name_the_field() {
+    let base = "name = \"bad\"\n[physics]\nre = 50.0\n[geometry]\nkind = \"corner\"\ninlet_length = 6.0\noutlet_length = 9.0\n[numerics]\ncells_per_diameter = 8\n[stop]\nt_end = 1.0\n";
+    let cases: Vec<(String, &str)> = vec![
+        (base.replace("re = 50.0", "re = 0.0"), "physics.re"),
+        (base.replace("re = 50.0", "re = -3.0"), "physics.re"),
+        (base.replace("re = 50.0", "re = \"fast\""), "re"),
+        (base.replace("cells_per_diameter = 8", "cells_per_diameter = 12"), "numerics.cells_per_diameter"),
+        (base.replace("inlet_length = 6.0", "inlet_length = 2.0"), "geometry.inlet_length"),
+        (base.replace("outlet_length = 9.0", "outlet_length = 9.5"), "geometry.outlet_length"),
+        (base.replace("[stop]", "[stop]\nspeed = 3"), "speed"),
+        (base.replace("kind = \"corner\"", "kind = \"bend\""), "kind"),
+        (base.replace("t_end = 1.0", "t_end = nan"), "stop.t_end"),
+        (base.replace("[numerics]", "[numerics]\ncfl = 2.0"), "numerics.cfl"),
+        (base.replace("inlet_length = 6.0\n", ""), "geometry.inlet_length"),
+        (base.replace("name = \"bad\"\n", ""), "name"),
+    ];
+    for (i, (text, field)) in cases.iter().enumerate() {
+        let p = tmp(&format!("bad{i}.toml"));
+        std::fs::write(&p, text).unwrap();
+        for cmd in ["check", "run"] {
+            let out = bin().arg(cmd).arg(&p).output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{cmd} case {i}: {err}");
+            assert!(err.contains(field), "case {i}: error does not name {field}: {err}");
+            assert!(!err.contains("panicked"), "case {i}: panic: {err}");
+        }
+    }
+    // a missing file is an I/O error naming the path
+    let out = bin().args(["check", "no/such/case.toml"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/case.toml"));
+}

@@ -1,0 +1,102 @@
+//! Straight periodic duct against the exact series solution (REFERENCES.md):
+//! convergence at second order, the centreline value, the held flow rate and the divergence.
+
+mod common;
+
+use capsule_view::fluid::grid::{Status, Var};
+use capsule_view::fluid::slot_position;
+use capsule_view::scene::{profile::DuctProfile, W};
+use capsule_view::sim::StopReason;
+
+struct DuctResult {
+    l2: f64,
+    centre: f64,
+    max_div: f64,
+    flux_err: f64,
+    steps: u64,
+}
+
+/// Run the duct from a plug flow to a steady state and compare with the series at the
+/// axial-velocity faces.
+fn duct(re: f64, cpd: u32) -> DuctResult {
+    let c = common::case(&format!(
+        r#"
+        name = "duct_test"
+        [physics]
+        re = {re}
+        [geometry]
+        kind = "duct"
+        length = 1.0
+        [numerics]
+        cells_per_diameter = {cpd}
+        initial = "rest"
+        visc_tol = 1e-9
+        [output]
+        slice_interval = 0.0
+        [stop]
+        t_end = 400.0
+        steady_tol = 1e-6
+        "#
+    ));
+    let (sim, summary, rec) = common::run(&c);
+    assert_eq!(summary.stop, StopReason::Steady, "Re {re}, {cpd} cells/D: no steady state");
+    let f = &sim.fluid;
+    let p = DuctProfile::new(W);
+    let l = f.layout(Var::V);
+    let (mut e2, mut n) = (0.0, 0.0);
+    for (c, col) in l.columns.iter().enumerate() {
+        if col.j != 0 || col.status != Status::Unknown {
+            continue;
+        }
+        for k in 0..l.nzv {
+            let x = slot_position(&f.geo, l, c as u32, k);
+            let v = f.vel[1][l.base(c as u32) + k];
+            e2 += (v - p.velocity(x[0], x[2])).powi(2);
+            n += 1.0;
+        }
+    }
+    // centreline: 4-point cubic interpolation in x and z of the axial faces to the axis
+    let m = (c.n_across() / 2) as i32;
+    let g = |i: i32, k: i32| f.vel[1][l.base(l.col_at(i, 0).unwrap()) + k as usize];
+    let cub = |a: f64, b: f64, c: f64, d: f64| (-a + 9.0 * b + 9.0 * c - d) / 16.0;
+    let rows: Vec<f64> = (m - 2..m + 2).map(|i| cub(g(i, m - 2), g(i, m - 1), g(i, m), g(i, m + 1))).collect();
+    let centre = cub(rows[0], rows[1], rows[2], rows[3]);
+    let mem = rec.memory.unwrap();
+    let max_div = mem.iter().map(|(_, _, s)| s.max_divergence).fold(0.0, f64::max);
+    let flux_err = mem.iter().map(|(_, _, s)| (s.flow_rate_in - W * W).abs().max((s.flow_rate_out - W * W).abs())).fold(0.0, f64::max);
+    DuctResult { l2: (e2 / n).sqrt(), centre, max_div, flux_err, steps: summary.steps }
+}
+
+fn check(re: f64) {
+    let r: Vec<DuctResult> = [8, 16, 32].iter().map(|&cpd| duct(re, cpd)).collect();
+    let umax = 2.0962560;
+    for (cpd, x) in [8, 16, 32].iter().zip(&r) {
+        eprintln!(
+            "Re {re}: {cpd} cells/D ({} across): steps {}, L2 error {:.4e}, centre {:.7} ({:+.3}%), max|div| {:.2e}, flux error {:.2e}",
+            cpd * 3 / 2, x.steps, x.l2, x.centre, 100.0 * (x.centre - umax) / umax, x.max_div, x.flux_err
+        );
+    }
+    let o1 = (r[0].l2 / r[1].l2).log2();
+    let o2 = (r[1].l2 / r[2].l2).log2();
+    eprintln!("Re {re}: observed orders {o1:.3} (12→24), {o2:.3} (24→48)");
+    assert!(o1 > 1.8 && o2 > 1.8, "orders {o1} {o2}");
+    // u_max/U within 0.5% at 24 cells across
+    assert!((r[1].centre - umax).abs() / umax < 0.005, "centre {}", r[1].centre);
+    for (x, cpd) in r.iter().zip([8.0, 16.0, 32.0]) {
+        let h = W / (1.5 * cpd);
+        // max |div u| after each projection within the default tolerance 1e-6 U/h
+        assert!(x.max_div <= 1e-6 / h, "max div {}", x.max_div);
+        // the flow rate is held exactly (round-off of the correction)
+        assert!(x.flux_err < 1e-10, "flux error {}", x.flux_err);
+    }
+}
+
+#[test]
+fn duct_re1_converges_to_series_at_second_order() {
+    check(1.0);
+}
+
+#[test]
+fn duct_re50_converges_to_series_at_second_order() {
+    check(50.0);
+}
