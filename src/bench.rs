@@ -2,7 +2,7 @@
 //! memory traffic by stage, effective bandwidth next to a copy bandwidth measured in the same
 //! run. A measurement, not a test.
 
-use crate::case::{Case, GeometrySpec, GeometryKind, Initial, Numerics, Output, Physics, Stop};
+use crate::case::{Case, GeometryKind, GeometrySpec, Initial, Numerics, Output, Physics, Stop};
 use crate::error::Result;
 use crate::fluid::StageTimes;
 use crate::sim::Simulation;
@@ -51,8 +51,17 @@ pub fn bench_case(n_across: usize, re: f64) -> Case {
         name: format!("bench_corner_{n_across}"),
         description: String::new(),
         physics: Physics { re },
-        geometry: GeometrySpec { kind: GeometryKind::Corner, length: None, inlet_length: Some(15.0), outlet_length: Some(30.0) },
-        numerics: Numerics { cells_per_diameter: (n_across * 2 / 3) as u32, initial: Initial::Developed, ..Numerics::default() },
+        geometry: GeometrySpec {
+            kind: GeometryKind::Corner,
+            length: None,
+            inlet_length: Some(15.0),
+            outlet_length: Some(30.0),
+        },
+        numerics: Numerics {
+            cells_per_diameter: (n_across * 2 / 3) as u32,
+            initial: Initial::Developed,
+            ..Numerics::default()
+        },
         output: Output { slice_interval: 0.0, ..Output::default() },
         stop: Stop { t_end: 1e6, max_steps: 1, steady_tol: None, max_speed: 50.0 },
     }
@@ -90,7 +99,12 @@ pub fn run(n_across: usize, re: f64, warmup: usize, steps: usize, repeats: usize
         }
         per_rep.push(t.elapsed().as_secs_f64() / steps as f64);
         let k = 1.0 / steps as f64;
-        stage.push(StageTimes { advection: st.advection * k, viscous: st.viscous * k, projection: st.projection * k, other: st.other * k });
+        stage.push(StageTimes {
+            advection: st.advection * k,
+            viscous: st.viscous * k,
+            projection: st.projection * k,
+            other: st.other * k,
+        });
     }
     let mut order: Vec<usize> = (0..repeats).collect();
     order.sort_by(|&a, &b| per_rep[a].total_cmp(&per_rep[b]));

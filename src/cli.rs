@@ -1,6 +1,14 @@
 //! Command line (the only module that knows clap): `check`, `run`, `bench`.
 
 use anyhow::{Context, Result};
+use std::io::Write;
+
+/// Print to stdout, ignoring a closed pipe (`capsule-view check … | head` must not panic).
+macro_rules! out {
+    ($($t:tt)*) => {{
+        let _ = writeln!(std::io::stdout().lock(), $($t)*);
+    }};
+}
 use capsule_view::bench;
 use capsule_view::case::Case;
 use capsule_view::error::Error;
@@ -14,7 +22,11 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
-#[command(name = "capsule-view", version, about = "Capsules in microfluidic channels: Navier–Stokes solver recording to Rerun and MCAP")]
+#[command(
+    name = "capsule-view",
+    version,
+    about = "Capsules in microfluidic channels: Navier–Stokes solver recording to Rerun and MCAP"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -99,13 +111,16 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Check { case, over } => {
             let c = load(&case, &over)?;
             let r = c.resolve()?;
-            println!("case {} ({}): valid", c.name, case.display());
+            out!("case {} ({}): valid", c.name, case.display());
             if !c.description.is_empty() {
-                println!("  {}", c.description);
+                out!("  {}", c.description);
             }
-            println!("  geometry              {:?}, Re = {}", c.geometry.kind, c.physics.re);
-            println!("{r}");
-            println!("  stop                  t_end = {} a/U0, max_steps = {}, steady_tol = {:?}", c.stop.t_end, c.stop.max_steps, c.stop.steady_tol);
+            out!("  geometry              {:?}, Re = {}", c.geometry.kind, c.physics.re);
+            out!("{r}");
+            out!(
+                "  stop                  t_end = {} a/U0, max_steps = {}, steady_tol = {:?}",
+                c.stop.t_end, c.stop.max_steps, c.stop.steady_tol
+            );
             Ok(())
         }
         Command::Run { case, save, spawn, connect, mcap, over, t_end, plain } => {
@@ -118,13 +133,13 @@ fn dispatch(cli: Cli) -> Result<()> {
         }
         Command::Bench { cells_across, re, steps, repeats } => {
             let bw = bench::copy_bandwidth();
-            println!("copy bandwidth (parallel, read+write): {:.2} GB/s", bw / 1e9);
-            println!("| cells across | fluid cells | step [ms] | Mcell-updates/s | advection [ms] | viscous [ms] | projection [ms] | traffic/step [MB] | effective BW [GB/s] | % of copy | visc cycles | p cycles |");
-            println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+            out!("copy bandwidth (parallel, read+write): {:.2} GB/s", bw / 1e9);
+            out!("| cells across | fluid cells | step [ms] | Mcell-updates/s | advection [ms] | viscous [ms] | projection [ms] | traffic/step [MB] | effective BW [GB/s] | % of copy | visc cycles | p cycles |");
+            out!("|---|---|---|---|---|---|---|---|---|---|---|---|");
             for n in cells_across {
                 let r = bench::run(n, re, 5, steps, repeats)?;
                 let tb: u64 = r.stage_bytes.iter().sum();
-                println!(
+                out!(
                     "| {} | {} | {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.0}% | {:.1} | {:.1} |",
                     r.n_across,
                     r.cells,
@@ -140,7 +155,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                     r.mean_pressure_cycles
                 );
                 let stage_bw = |b: u64, t: f64| b as f64 / t.max(1e-12) / 1e9;
-                println!(
+                out!(
                     "|   by stage | | | | {:.2} GB/s | {:.2} GB/s | {:.2} GB/s | | | | | |",
                     stage_bw(r.stage_bytes[0], r.stage_seconds.advection),
                     stage_bw(r.stage_bytes[1], r.stage_seconds.viscous),
@@ -152,7 +167,14 @@ fn dispatch(cli: Cli) -> Result<()> {
     }
 }
 
-fn run(case: &Case, save: Option<PathBuf>, spawn: bool, connect: Option<String>, mcap: Option<PathBuf>, plain: bool) -> Result<()> {
+fn run(
+    case: &Case,
+    save: Option<PathBuf>,
+    spawn: bool,
+    connect: Option<String>,
+    mcap: Option<PathBuf>,
+    plain: bool,
+) -> Result<()> {
     let default_rrd = PathBuf::from("recordings").join(format!("{}.rrd", case.name));
     let live = spawn || connect.is_some();
     let rrd = if live { None } else { Some(save.unwrap_or(default_rrd.clone())) };
@@ -188,10 +210,16 @@ fn run(case: &Case, save: Option<PathBuf>, spawn: bool, connect: Option<String>,
     ]);
     let mcap_sink = McapSink::create(&mcap_path, metadata)?;
     let mut rec = Recorders { rerun, mcap: Some(mcap_sink), memory: None, speed_range: case.output.speed_range };
-    let case_text = format!("# {}\n\n{}\n\nRe = {}, {} cells across W = 3a (h = {:.4} a), {} fluid cells.", case.name, case.description, case.physics.re, resolved.n_across, resolved.h, resolved.cells);
+    let case_text = format!(
+        "# {}\n\n{}\n\nRe = {}, {} cells across W = 3a (h = {:.4} a), {} fluid cells.",
+        case.name, case.description, case.physics.re, resolved.n_across, resolved.h, resolved.cells
+    );
     rec.begin(&resolved.geometry, &case_text, case.output.walls)?;
 
-    eprintln!("capsule-view: case {} — {} fluid cells ({} across), Re = {}, t_end = {}", case.name, resolved.cells, resolved.n_across, case.physics.re, case.stop.t_end);
+    eprintln!(
+        "capsule-view: case {} — {} fluid cells ({} across), Re = {}, t_end = {}",
+        case.name, resolved.cells, resolved.n_across, case.physics.re, case.stop.t_end
+    );
     let mut sim = Simulation::from_case(case)?;
     let tty = std::io::stderr().is_terminal() && !plain;
     let bar = if tty {
@@ -213,7 +241,10 @@ fn run(case: &Case, save: Option<PathBuf>, spawn: bool, connect: Option<String>,
             let frac = p.time / p.t_end;
             if last_line.elapsed().as_secs_f64() >= 10.0 || frac - last_frac >= 0.1 || frac >= 1.0 {
                 let eta = if frac > 0.0 { p.wall_seconds * (1.0 - frac) / frac } else { 0.0 };
-                eprintln!("  step {:>7}  t = {:>9.4} / {}  dt = {:.3e}  wall {:.1} s  eta {:.1} s", p.step, p.time, p.t_end, p.dt, p.wall_seconds, eta);
+                eprintln!(
+                    "  step {:>7}  t = {:>9.4} / {}  dt = {:.3e}  wall {:.1} s  eta {:.1} s",
+                    p.step, p.time, p.t_end, p.dt, p.wall_seconds, eta
+                );
                 last_line = std::time::Instant::now();
                 last_frac = frac;
             }
@@ -230,13 +261,13 @@ fn run(case: &Case, save: Option<PathBuf>, spawn: bool, connect: Option<String>,
         Err(e) => eprintln!("error: closing the MCAP log: {e}"),
     }
     let summary = result?;
-    println!("done: {:?} after {} steps", summary.stop, summary.steps);
-    println!("  simulated time        {:.4} a/U0", summary.sim_time);
-    println!("  wall time             {:.2} s", summary.wall_seconds);
-    println!("  cell updates / s      {:.3e} ({} cells)", summary.cell_updates_per_second, summary.cells);
+    out!("done: {:?} after {} steps", summary.stop, summary.steps);
+    out!("  simulated time        {:.4} a/U0", summary.sim_time);
+    out!("  wall time             {:.2} s", summary.wall_seconds);
+    out!("  cell updates / s      {:.3e} ({} cells)", summary.cell_updates_per_second, summary.cells);
     if let Some(p) = &rrd {
-        println!("  rerun recording       {}", p.display());
+        out!("  rerun recording       {}", p.display());
     }
-    println!("  mcap log              {}", mcap_path.display());
+    out!("  mcap log              {}", mcap_path.display());
     Ok(())
 }

@@ -1,3 +1,43 @@
+//! # capsule-view
+//!
+//! Solver and inspection tool for elastic capsules in microfluidic channels. This version holds
+//! the fluid core: incompressible Navier–Stokes in a straight periodic square duct and in the
+//! L-shaped corner duct of the study, recorded to Rerun and MCAP.
+//!
+//! ## Equations (dimensionless: lengths in a, velocities in U0, time in a/U0, p in μU0/a)
+//!
+//! ```text
+//! Re_a (∂u/∂t + ∇·(u u)) = −∇p + Δu + f,     ∇·u = 0,     Re_a = Re/3 = ρU0a/μ
+//! ```
+//!
+//! `f` is the body force per face that the capsule coupling will write (the fluid's
+//! acceleration hook, [`fluid::Fluid::force`]).
+//!
+//! ## The time step ([`fluid::Fluid::step`])
+//! 1. advect (explicit, limited upwind-biased flux form, extrapolated as in SBDF2);
+//! 2. assemble the momentum right-hand side (history, advection, −∇pⁿ, body force);
+//! 3. implicit viscous solve `(α − Δ)u* = b`, α = Re_a a0/Δt, one multigrid solve per component;
+//! 4. project: `−Δψ = −∇·u*`, `u = u* − ∇ψ`, `p += αψ − ∇·u*` (rotational form);
+//! 5. hold the flow rate (periodic duct);
+//! 6. advance the clock.
+//!
+//! The time loop ([`sim`]) picks Δt from the advective CFL number (never from viscosity),
+//! checks stability and hands scalars and slices to the sinks ([`record`]).
+//!
+//! ## Module map
+//! * [`case`] — TOML schema, validation, resolved parameters.
+//! * [`fluid`] — MAC grid of fluid cells only ([`fluid::grid`]), multigrid
+//!   ([`fluid::multigrid`]), coupled operators ([`fluid::ops`]), the solver.
+//! * [`scene`] — duct and corner geometries, the exact duct profile, wall surfaces.
+//! * [`sim`] — the time loop.
+//! * [`diagnostics`] — pure functions of the state (scalars, the mid-plane slice).
+//! * [`record`] — Rerun and MCAP sinks; all paths and topics in [`record::paths`].
+//! * [`analysis`] — MCAP replay.
+//! * [`bench`] — the step benchmark.
+//!
+//! Dependency rules: `fluid`, `case`, `scene` import nothing from `sim` or `record`; `record`
+//! reads `diagnostics`, never solver internals.
+
 pub mod analysis;
 pub mod bench;
 pub mod case;

@@ -39,13 +39,8 @@ fn rrd_scalars(path: &Path) -> BTreeMap<String, Vec<f64>> {
 }
 
 fn run_smoke(rrd: &Path, mcap: &Path) {
-    let out = bin()
-        .args(["run", "cases/smoke.toml", "--plain", "--save"])
-        .arg(rrd)
-        .arg("--mcap")
-        .arg(mcap)
-        .output()
-        .unwrap();
+    let out =
+        bin().args(["run", "cases/smoke.toml", "--plain", "--save"]).arg(rrd).arg("--mcap").arg(mcap).output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "run failed: {stderr}");
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -183,4 +178,35 @@ fn invalid_cases_name_the_field() {
     let out = bin().args(["check", "no/such/case.toml"]).output().unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/case.toml"));
+}
+
+#[test]
+fn unreachable_live_viewer_warns_and_the_run_goes_on() {
+    // --connect to a port where nothing listens: warning at the end, MCAP complete, exit 0
+    let mcap = tmp("live.mcap");
+    let out = bin()
+        .args(["run", "cases/smoke.toml", "--plain", "--t-end", "0.5", "--connect", "127.0.0.1:9"])
+        .arg("--mcap")
+        .arg(&mcap)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("warning:") && err.contains("viewer"), "no warning: {err}");
+    let log = replay::read(&mcap).unwrap();
+    assert!((log.get("fluid/max_speed").unwrap().t.last().unwrap() - 0.5).abs() < 1e-9);
+
+    // --spawn with no viewer executable on PATH: warning at once, MCAP complete, exit 0
+    let mcap = tmp("spawn.mcap");
+    let out = bin()
+        .env("PATH", "/nonexistent")
+        .args(["run", "cases/smoke.toml", "--plain", "--t-end", "0.5", "--spawn"])
+        .arg("--mcap")
+        .arg(&mcap)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("warning: no Rerun viewer"), "{err}");
+    assert!(replay::read(&mcap).unwrap().get("fluid/max_speed").is_ok());
 }

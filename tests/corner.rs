@@ -5,7 +5,11 @@ mod common;
 
 use capsule_view::sim::StopReason;
 
-fn corner(re: f64, steady_tol: f64, t_end: f64) -> (capsule_view::sim::Summary, Vec<capsule_view::diagnostics::FluidScalars>) {
+fn corner(
+    re: f64,
+    steady_tol: f64,
+    t_end: f64,
+) -> (capsule_view::sim::Summary, Vec<capsule_view::diagnostics::FluidScalars>) {
     let c = common::case(&format!(
         r#"
         name = "corner_test"

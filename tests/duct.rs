@@ -63,7 +63,10 @@ fn duct(re: f64, cpd: u32) -> DuctResult {
     let centre = cub(rows[0], rows[1], rows[2], rows[3]);
     let mem = rec.memory.unwrap();
     let max_div = mem.iter().map(|(_, _, s)| s.max_divergence).fold(0.0, f64::max);
-    let flux_err = mem.iter().map(|(_, _, s)| (s.flow_rate_in - W * W).abs().max((s.flow_rate_out - W * W).abs())).fold(0.0, f64::max);
+    let flux_err = mem
+        .iter()
+        .map(|(_, _, s)| (s.flow_rate_in - W * W).abs().max((s.flow_rate_out - W * W).abs()))
+        .fold(0.0, f64::max);
     DuctResult { l2: (e2 / n).sqrt(), centre, max_div, flux_err, steps: summary.steps }
 }
 

@@ -176,13 +176,23 @@ impl Case {
         if self.name.is_empty()
             || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
         {
-            return Err(Error::case("name", format!("{:?}", self.name), "a non-empty name of letters, digits, '_', '-', '.'"));
+            return Err(Error::case(
+                "name",
+                format!("{:?}", self.name),
+                "a non-empty name of letters, digits, '_', '-', '.'",
+            ));
         }
         range("physics.re", self.physics.re, 0.0, false, 200.0, "0 < re ≤ 200 (channel Reynolds number ρU0W/μ)")?;
         let g = &self.geometry;
         match g.kind {
             GeometryKind::Duct => {
-                let len = g.length.ok_or_else(|| Error::case("geometry.length", "missing", "required for kind = \"duct\": periodic length in a, a whole number 1 ≤ length ≤ 1000"))?;
+                let len = g.length.ok_or_else(|| {
+                    Error::case(
+                        "geometry.length",
+                        "missing",
+                        "required for kind = \"duct\": periodic length in a, a whole number 1 ≤ length ≤ 1000",
+                    )
+                })?;
                 whole("geometry.length", len, 1.0, 1000.0)?;
                 for (f, v) in [("geometry.inlet_length", g.inlet_length), ("geometry.outlet_length", g.outlet_length)] {
                     if let Some(v) = v {
@@ -193,7 +203,13 @@ impl Case {
             GeometryKind::Corner => {
                 for f in ["geometry.inlet_length", "geometry.outlet_length"] {
                     let v = if f.ends_with("inlet_length") { g.inlet_length } else { g.outlet_length };
-                    let v = v.ok_or_else(|| Error::case(f, "missing", "required for kind = \"corner\": arm length in a, a whole number W = 3 ≤ length ≤ 1000"))?;
+                    let v = v.ok_or_else(|| {
+                        Error::case(
+                            f,
+                            "missing",
+                            "required for kind = \"corner\": arm length in a, a whole number W = 3 ≤ length ≤ 1000",
+                        )
+                    })?;
                     whole(f, v, W, 1000.0)?;
                 }
                 if let Some(v) = g.length {
@@ -337,7 +353,12 @@ impl std::fmt::Display for Resolved {
             100.0 * self.cells as f64 / self.bounding_box_cells.max(1) as f64,
             self.bounding_box_cells
         )?;
-        writeln!(f, "  multigrid levels      {} (coarsest h = {:.3} a)", self.multigrid_levels, self.h * (1 << (self.multigrid_levels - 1)) as f64)?;
+        writeln!(
+            f,
+            "  multigrid levels      {} (coarsest h = {:.3} a)",
+            self.multigrid_levels,
+            self.h * (1 << (self.multigrid_levels - 1)) as f64
+        )?;
         writeln!(f, "  memory estimate       {:.1} MiB", self.memory_bytes as f64 / (1024.0 * 1024.0))?;
         writeln!(f, "  Re_a = Re/3           {:.6}", self.re_a)?;
         writeln!(f, "  dt (advective CFL)    {:.6} a/U0 at the developed-flow speed", self.dt_cfl)?;

@@ -53,7 +53,11 @@ pub fn fluid_scalars(f: &Fluid) -> FluidScalars {
         pressure_cycles: st.pressure.cycles as f64,
         pressure_residual: st.pressure.residual,
         viscous_cycles: st.visc.iter().map(|s| s.cycles as f64).sum(),
-        viscous_residual: st.visc.iter().map(|s| s.residual / (s.target.max(1e-300) / f.cfg.visc_tol)).fold(0.0, f64::max),
+        viscous_residual: st
+            .visc
+            .iter()
+            .map(|s| s.residual / (s.target.max(1e-300) / f.cfg.visc_tol))
+            .fold(0.0, f64::max),
         drive_gradient: f.drive,
     }
 }
@@ -116,14 +120,14 @@ pub fn slice_size(geo: &Geometry) -> (usize, usize) {
 }
 
 /// Speed on the mid-plane z = 0 at cell centres (x, y), written row by row with +y up
-/// (image row 0 = the highest y); 0 outside the fluid. z = 0 is a face plane (nz even): u and
+/// (image row 0 = the highest y); NaN outside the fluid (the viewer leaves it blank). z = 0 is a face plane (nz even): u and
 /// v are averaged over the two cells that share it, w is read on it.
 pub fn midplane_speed(f: &Fluid, out: &mut [f32]) {
     let geo = &f.geo;
     let (w, hgt) = slice_size(geo);
     let (x0, _) = geo.x_extent();
     let lp = f.layout(Var::P);
-    out.iter_mut().for_each(|v| *v = 0.0);
+    out.iter_mut().for_each(|v| *v = f32::NAN);
     let k1 = geo.nz / 2;
     let k0 = k1.saturating_sub(1);
     for (c, col) in lp.columns.iter().enumerate() {

@@ -61,6 +61,7 @@ impl BandCholesky {
     }
 
     /// Solve `A x = b` in place.
+    #[allow(clippy::needless_range_loop)] // triangular sweeps read the band by index
     pub fn solve(&self, x: &mut [f64]) {
         let (n, bw, w) = (self.n, self.bw, self.bw + 1);
         for i in 0..n {

@@ -83,7 +83,7 @@ impl Geometry {
 
     /// The grid with twice the spacing, if every row pair, range and nz halve exactly.
     pub fn coarsen(&self) -> Option<Geometry> {
-        if self.nz % 2 != 0 || self.rows.len() % 2 != 0 {
+        if !self.nz.is_multiple_of(2) || !self.rows.len().is_multiple_of(2) {
             return None;
         }
         let mut rows = Vec::with_capacity(self.rows.len() / 2);
@@ -358,12 +358,8 @@ impl Layout {
             }
             descr.push(Column { i, j, status: st, nb, selfc, wq, sq });
         }
-        layout.unknown = descr
-            .iter()
-            .enumerate()
-            .filter(|(_, c)| c.status == Status::Unknown)
-            .map(|(n, _)| n as u32)
-            .collect();
+        layout.unknown =
+            descr.iter().enumerate().filter(|(_, c)| c.status == Status::Unknown).map(|(n, _)| n as u32).collect();
         layout.columns = descr;
         Ok(layout)
     }

@@ -89,6 +89,9 @@ pub struct StageTraffic {
     pub projection: u64,
 }
 
+/// Inflow profile `v(x, z)` and the flux it must carry.
+pub type Inflow<'a> = (&'a dyn Fn(f64, f64) -> f64, f64);
+
 /// BDF2 coefficients for the current and previous step sizes.
 #[derive(Clone, Copy, Debug)]
 struct Bdf2 {
@@ -158,7 +161,7 @@ pub fn slot_position(geo: &Geometry, l: &Layout, c: u32, k: usize) -> [f64; 3] {
 impl Fluid {
     /// Build the solver on `geo`. `inlet` gives the inflow normal velocity at (x, z) when the
     /// geometry has an inlet; it is rescaled so that the discrete inflow equals `inlet_flux`.
-    pub fn new(geo: Geometry, cfg: FluidConfig, inlet: Option<(&dyn Fn(f64, f64) -> f64, f64)>) -> Result<Fluid> {
+    pub fn new(geo: Geometry, cfg: FluidConfig, inlet: Option<Inflow<'_>>) -> Result<Fluid> {
         let singular = geo.periodic_y || !geo.rows.iter().any(|r| r.outlet);
         let mg = [
             Multigrid::new(&geo, Var::P, singular)?,
@@ -341,6 +344,7 @@ impl Fluid {
     fn viscous_solve(&mut self, alpha: f64, c: &Bdf2) -> [SolveStats; 3] {
         let mut st = [SolveStats::default(); 3];
         let tol = Tolerance { rel: self.cfg.visc_tol, abs: 0.0, max_cycles: self.cfg.max_cycles, min_cycles: 0 };
+        #[allow(clippy::needless_range_loop)] // a indexes five parallel arrays
         for a in 0..3 {
             let (u, uo) = (&self.vel[a], &self.vel_old[a]);
             let (e1, e2) = if self.dt_old.is_some() { (c.e1, c.e2) } else { (1.0, 0.0) };
@@ -368,7 +372,8 @@ impl Fluid {
         self.div.par_iter_mut().for_each(|d| *d = -*d);
         // at least one cycle: a warm start that just meets the target would otherwise let the
         // residual (the divergence) linger at the tolerance and add up in the mass balance
-        let tol = Tolerance { rel: 0.0, abs: self.cfg.div_tol / self.geo.h, max_cycles: self.cfg.max_cycles, min_cycles: 1 };
+        let tol =
+            Tolerance { rel: 0.0, abs: self.cfg.div_tol / self.geo.h, max_cycles: self.cfg.max_cycles, min_cycles: 1 };
         let st = self.mg[0].solve(&mut self.psi, &self.div, 0.0, tol);
         let m = mac(&self.mg);
         ops::add_gradient(&m, &self.psi, -1.0, &mut self.star, true);

@@ -110,7 +110,18 @@ impl Multigrid {
             }
         }
         let nc = levels.last().map(|l| l.layout.len()).unwrap_or(0);
-        Ok(Multigrid { levels, singular, cg_p: vec![0.0; nc], cg_q: vec![0.0; nc], cg_b: vec![0.0; nc], direct: None, nu1: 2, nu2: 2, traffic: 0 }.with_direct(var))
+        Ok(Multigrid {
+            levels,
+            singular,
+            cg_p: vec![0.0; nc],
+            cg_q: vec![0.0; nc],
+            cg_b: vec![0.0; nc],
+            direct: None,
+            nu1: 2,
+            nu2: 2,
+            traffic: 0,
+        }
+        .with_direct(var))
     }
 
     pub fn layout(&self) -> &Layout {
@@ -472,7 +483,16 @@ pub fn rbgs(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], color: usi
 /// Conjugate gradients on the unknown slots (coarsest level); returns the iterations done.
 /// `r` and `scratch` are work arrays.
 #[allow(clippy::too_many_arguments)]
-fn cg(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], r: &mut [f64], scratch: [&mut Vec<f64>; 3], singular: bool) -> usize {
+fn cg(
+    l: &Layout,
+    h: f64,
+    alpha: f64,
+    x: &mut [f64],
+    b: &[f64],
+    r: &mut [f64],
+    scratch: [&mut Vec<f64>; 3],
+    singular: bool,
+) -> usize {
     let (k0, k1) = l.k_range();
     let [p, q, bb] = scratch;
     bb.copy_from_slice(b);

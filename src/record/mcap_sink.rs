@@ -65,7 +65,8 @@ impl McapSink {
             .profile("")
             .create(BufWriter::new(file))
             .map_err(|e| mcap_err(&path, e))?;
-        let schema = writer.add_schema(F64MA_NAME, "ros2msg", F64MA_SCHEMA.as_bytes()).map_err(|e| mcap_err(&path, e))?;
+        let schema =
+            writer.add_schema(F64MA_NAME, "ros2msg", F64MA_SCHEMA.as_bytes()).map_err(|e| mcap_err(&path, e))?;
         writer
             .write_metadata(&mcap::records::Metadata { name: "capsule-view".into(), metadata })
             .map_err(|e| mcap_err(&path, e))?;

@@ -31,11 +31,46 @@ fn rr<E: std::fmt::Display>(e: E) -> Error {
     Error::Record(e.to_string())
 }
 
+/// Default layout: 3D scene and mid-plane slice on the left, the case text and legend below
+/// them, time-series panels on the right (flow rates, speed, divergence, energy, steadiness,
+/// step size, solver work and residuals).
+pub fn blueprint() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{Blueprint, Grid, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TimeSeriesView, Vertical};
+    let ts = |title: &str, contents: &[&str]| -> rerun::blueprint::ContainerLike {
+        TimeSeriesView::new(title).with_contents(contents.iter().map(|c| format!("/{c}"))).into()
+    };
+    Blueprint::new(Horizontal::new([
+        Vertical::new([
+            Spatial3DView::new("Duct").with_origin("/world").into(),
+            Spatial2DView::new("Mid-plane speed |u| (z = 0)").with_origin("/slice").into(),
+            Tabs::new([
+                TextDocumentView::new("Colour scale").with_origin(format!("/{}", paths::SLICE_LEGEND)).into(),
+                TextDocumentView::new("Case").with_origin(format!("/{}", paths::CASE_TEXT)).into(),
+            ])
+            .into(),
+        ])
+        .with_row_shares([3.0, 3.0, 1.0])
+        .into(),
+        Grid::new([
+            ts("Flow rate in / out [U0 a²]", &["fluid/flow_rate_in", "fluid/flow_rate_out"]),
+            ts("Max speed [U0]", &["fluid/max_speed"]),
+            ts("Max |div u| [U0/a]", &["fluid/max_divergence"]),
+            ts("Kinetic energy", &["fluid/kinetic_energy"]),
+            ts("max |∂u/∂t| [U0²/a]", &["fluid/rate_of_change"]),
+            ts("Δt [a/U0]", &["solver/dt"]),
+            ts("V-cycles", &["solver/pressure_cycles", "solver/viscous_cycles"]),
+            ts("Final residuals", &["solver/pressure_residual", "solver/viscous_residual"]),
+            ts("Driving gradient (duct)", &["fluid/drive_gradient"]),
+        ])
+        .into(),
+    ]))
+}
+
 impl RerunSink {
     /// Open the sink. `spawn` fails at once when no `rerun` viewer executable is found; an
     /// unreachable `connect` address only shows when flushing (reported by [`RerunSink::finish`]).
     pub fn open(target: &Target, recording_id: &str) -> Result<RerunSink> {
-        let b = RecordingStreamBuilder::new("capsule_view").recording_id(recording_id);
+        let b = RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).with_default_blueprint(blueprint());
         let (rec, live) = match target {
             Target::Save(p) => (b.save(p).map_err(rr)?, false),
             Target::Spawn => (b.spawn().map_err(rr)?, true),
@@ -50,7 +85,8 @@ impl RerunSink {
 
     /// In-memory sink for tests: returns the sink and its storage.
     pub fn memory(recording_id: &str) -> Result<(RerunSink, rerun::sink::MemorySinkStorage)> {
-        let (rec, storage) = RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).memory().map_err(rr)?;
+        let (rec, storage) =
+            RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).memory().map_err(rr)?;
         rec.set_log_time_enabled(false);
         Ok((RerunSink { rec, live: false, bytes: Vec::new() }, storage))
     }
@@ -84,7 +120,7 @@ impl RerunSink {
         self.rec.log_static(paths::CASE_TEXT, &rerun::TextDocument::new(case_text.to_string())).map_err(rr)?;
         let legend = format!(
             "Mid-plane z = 0, speed |u| in U0. Colour map: viridis, fixed range [{:.3}, {:.3}] U0 \
-             (dark = {:.3}, yellow = {:.3}); pixels outside the fluid are 0. Image row 0 is the \
+             (dark = {:.3}, yellow = {:.3}); pixels outside the fluid are NaN (blank). Image row 0 is the \
              highest y; one pixel per cell.",
             speed_range[0], speed_range[1], speed_range[0], speed_range[1]
         );
@@ -105,22 +141,51 @@ impl RerunSink {
         Ok(())
     }
 
-    pub fn slice(&mut self, step: u64, t: f64, width: usize, height: usize, data: &[f32], range: [f64; 2]) -> Result<()> {
+    pub fn slice(
+        &mut self,
+        step: u64,
+        t: f64,
+        width: usize,
+        height: usize,
+        data: &[f32],
+        range: [f64; 2],
+    ) -> Result<()> {
         self.time(step, t);
         self.bytes.clear();
         self.bytes.extend(data.iter().flat_map(|v| v.to_le_bytes()));
-        let img = DepthImage::new(self.bytes.clone(), ImageFormat::depth([width as u32, height as u32], ChannelDatatype::F32))
-            .with_colormap(Colormap::Viridis)
-            .with_depth_range([range[0], range[1]]);
+        let img = DepthImage::new(
+            self.bytes.clone(),
+            ImageFormat::depth([width as u32, height as u32], ChannelDatatype::F32),
+        )
+        .with_colormap(Colormap::Viridis)
+        .with_depth_range([range[0], range[1]]);
         self.rec.log(paths::SLICE_SPEED, &img).map_err(rr)
     }
 
     /// Flush and close. For a live viewer that cannot be reached this returns an error that
-    /// callers report as a warning.
+    /// callers report as a warning, after at most ~10 s.
     pub fn finish(self) -> Result<()> {
-        let timeout = if self.live { Duration::from_secs(5) } else { Duration::from_secs(600) };
-        let r = self.rec.flush_with_timeout(timeout).map_err(|e| Error::Record(format!("flushing the Rerun stream: {e}")));
-        drop(self.rec);
-        r
+        let rec = self.rec;
+        if !self.live {
+            let r = rec.flush_with_timeout(Duration::from_secs(600));
+            drop(rec);
+            return r.map_err(|e| Error::Record(format!("flushing the Rerun file: {e}")));
+        }
+        // With an unreachable gRPC endpoint, closing the stream joins a sink thread that never
+        // gives up (rerun 0.36.3): close it on a helper thread and stop waiting after a while;
+        // the process ends soon after and takes the thread with it.
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let r = rec.flush_with_timeout(Duration::from_secs(5));
+            drop(rec);
+            let _ = tx.send(r);
+        });
+        match rx.recv_timeout(Duration::from_secs(10)) {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(e)) => Err(Error::Record(format!("flushing the live Rerun stream: {e}"))),
+            Err(_) => Err(Error::Record(
+                "the live Rerun viewer did not take the data within 10 s (is it running at that address?); the MCAP log is complete".into(),
+            )),
+        }
     }
 }

@@ -59,6 +59,7 @@ pub struct Simulation {
     next_slice: f64,
     slice_buf: Vec<f32>,
     pub dt_limit: DtLimit,
+    dt_limit_prev: DtLimit,
     dt_prev: Option<f64>,
 }
 
@@ -101,12 +102,14 @@ impl Simulation {
             next_slice: 0.0,
             slice_buf: vec![0.0; w * h],
             dt_limit: DtLimit::Cfl,
+            dt_limit_prev: DtLimit::Cfl,
             dt_prev: None,
         })
     }
 
     /// Next step size and the limit that set it.
     fn next_dt(&mut self, t_end: f64) -> f64 {
+        self.dt_limit_prev = self.dt_limit;
         let speed = self.fluid.max_cell_speed_sum().max(1e-12);
         let n = &self.case.numerics;
         let mut dt = n.cfl * self.fluid.geo.h / speed;
@@ -116,8 +119,11 @@ impl Simulation {
             self.dt_limit = DtLimit::DtMax;
         }
         if let Some(p) = self.dt_prev {
-            if dt > 1.2 * p {
-                dt = 1.2 * p;
+            // variable-step BDF2 is zero-stable for ratios below 1 + √2: grow by at most 20 %
+            // per step, or recover by up to 2× after a step shortened to land on an output time
+            let g = if self.dt_limit_prev == DtLimit::Output { 2.0 } else { 1.2 };
+            if dt > g * p {
+                dt = g * p;
                 self.dt_limit = DtLimit::Growth;
             }
         }
@@ -188,14 +194,17 @@ impl Simulation {
         }
         let stop = loop {
             let dt = self.next_dt(t_end);
-            self.fluid.step(dt);
+            // step on a rayon worker: its parallel loops then use the worker's own deque, and
+            // the step allocates nothing (tests/no_alloc.rs)
+            let fluid = &mut self.fluid;
+            rayon::scope(|_| fluid.step(dt));
             self.dt_prev = Some(dt);
             self.check_stability()?;
             let f = &self.fluid;
             let step = f.steps;
             let done_time = f.time >= t_end * (1.0 - 1e-12);
             let mut steady = false;
-            if step % every == 0 || done_time {
+            if step.is_multiple_of(every) || done_time {
                 let s = diagnostics::fluid_scalars(f);
                 obs.scalars(step, f.time, &s)?;
                 steady = self.case.stop.steady_tol.is_some_and(|tol| s.rate_of_change < tol);
