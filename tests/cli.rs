@@ -29,7 +29,12 @@ fn rrd_scalars(path: &Path) -> BTreeMap<String, Vec<f64>> {
         if let LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
             let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
             let c = rerun::Scalars::descriptor_scalars().component;
-            let e = out.entry(chunk.entity_path().to_string()).or_default();
+            let path = chunk.entity_path().to_string();
+            // the blueprint store's views carry random ids: compare the data series only
+            if !(path.starts_with("/fluid/") || path.starts_with("/solver/")) {
+                continue;
+            }
+            let e = out.entry(path).or_default();
             for b in chunk.iter_component::<rerun::components::Scalar>(c) {
                 e.extend(b.iter().map(|s| s.0 .0));
             }
