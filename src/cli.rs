@@ -119,7 +119,9 @@ fn dispatch(cli: Cli) -> Result<()> {
             out!("{r}");
             out!(
                 "  stop                  t_end = {} a/U0, max_steps = {}, steady_tol = {:?}",
-                c.stop.t_end, c.stop.max_steps, c.stop.steady_tol
+                c.stop.t_end,
+                c.stop.max_steps,
+                c.stop.steady_tol
             );
             Ok(())
         }

@@ -103,3 +103,33 @@ fn duct_re1_converges_to_series_at_second_order() {
 fn duct_re50_converges_to_series_at_second_order() {
     check(50.0);
 }
+
+/// The acceleration hook: with the flow-rate control off, a uniform axial body force
+/// G = 1/(0.0351442537 W²) per face must drive the duct to mean velocity 1 (the exact series
+/// relation U = 0.0351442537 G W²/μ), and the flow must follow the force when it is removed.
+#[test]
+fn body_force_hook_drives_the_exact_flow_rate() {
+    use capsule_view::fluid::{section_flux, Fluid, FluidConfig};
+    use capsule_view::scene::duct_geometry;
+    let geo = duct_geometry(24, 1.0);
+    let cfg = FluidConfig { re_a: 1.0 / 3.0, visc_tol: 1e-9, div_tol: 1e-8, max_cycles: 50, flux_target: None };
+    let mut f = Fluid::new(geo, cfg, None).unwrap();
+    let g = 1.0 / (0.0351442537 * W * W);
+    f.force[1].iter_mut().for_each(|x| *x = g);
+    let lv = f.layout(Var::V).clone();
+    let mut q = 0.0;
+    for _ in 0..400 {
+        f.step(0.02);
+        q = section_flux(&f.geo, &lv, &f.vel[1], 0).0;
+    }
+    let mean = q / (W * W);
+    eprintln!("body force {g:.6}: mean velocity {mean:.6}");
+    assert!((mean - 1.0).abs() < 0.005, "mean velocity {mean}");
+    // switch the force off: the flow decays (viscous e-folding time W²Re_a/(2π²) ≈ 0.15)
+    f.force[1].iter_mut().for_each(|x| *x = 0.0);
+    for _ in 0..100 {
+        f.step(0.02);
+    }
+    let q = section_flux(&f.geo, &lv, &f.vel[1], 0).0;
+    assert!(q.abs() / (W * W) < 1e-3, "flow did not decay: {q}");
+}

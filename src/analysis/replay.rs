@@ -54,9 +54,6 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
         s.step.push(m.sequence);
         s.v.push(vals.first().copied().unwrap_or(f64::NAN));
     }
-    if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
-        let _ = summary; // metadata is read through the linear stream below
-    }
     for rec in mcap::read::LinearReader::new(&bytes).map_err(err)? {
         if let Ok(mcap::records::Record::Metadata(md)) = rec {
             if md.name == "capsule-view" {

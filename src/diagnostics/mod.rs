@@ -142,8 +142,3 @@ pub fn midplane_speed(f: &Fluid, out: &mut [f32]) {
         }
     }
 }
-
-/// Max |∇·u| of the current velocity, recomputed from the faces.
-pub fn recompute_divergence(f: &mut Fluid) -> f64 {
-    f.divergence()
-}

@@ -35,7 +35,9 @@ fn rr<E: std::fmt::Display>(e: E) -> Error {
 /// them, time-series panels on the right (flow rates, speed, divergence, energy, steadiness,
 /// step size, solver work and residuals).
 pub fn blueprint() -> rerun::blueprint::Blueprint {
-    use rerun::blueprint::{Blueprint, Grid, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TimeSeriesView, Vertical};
+    use rerun::blueprint::{
+        Blueprint, Grid, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TimeSeriesView, Vertical,
+    };
     let ts = |title: &str, contents: &[&str]| -> rerun::blueprint::ContainerLike {
         TimeSeriesView::new(title).with_contents(contents.iter().map(|c| format!("/{c}"))).into()
     };
@@ -70,7 +72,8 @@ impl RerunSink {
     /// Open the sink. `spawn` fails at once when no `rerun` viewer executable is found; an
     /// unreachable `connect` address only shows when flushing (reported by [`RerunSink::finish`]).
     pub fn open(target: &Target, recording_id: &str) -> Result<RerunSink> {
-        let b = RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).with_default_blueprint(blueprint());
+        let b =
+            RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).with_default_blueprint(blueprint());
         let (rec, live) = match target {
             Target::Save(p) => (b.save(p).map_err(rr)?, false),
             Target::Spawn => (b.spawn().map_err(rr)?, true),
