@@ -414,3 +414,18 @@ impl Layout {
         self.col_at(i, j).map(|c| self.base(c)).unwrap_or(0)
     }
 }
+
+/// Run `f(column index, column, its slots of out)` in parallel over the unknown columns of
+/// `l` (the other columns' slots of `out` are left alone).
+pub fn for_each_unknown_column<F>(l: &Layout, out: &mut [f64], f: F)
+where
+    F: Fn(u32, &Column, &mut [f64]) + Sync + Send,
+{
+    use rayon::prelude::*;
+    let nzv = l.nzv;
+    out[nzv..].par_chunks_mut(nzv).zip(l.columns.par_iter()).enumerate().with_min_len(16).for_each(|(c, (o, col))| {
+        if col.status == Status::Unknown {
+            f(c as u32, col, o);
+        }
+    });
+}

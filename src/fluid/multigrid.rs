@@ -25,7 +25,7 @@
 //! `max_cycles` V-cycles; the solve reports cycles and the final residual.
 
 use super::band::BandCholesky;
-use super::grid::{Geometry, Layout, Status, Var, NONE, XM, XP, YM, YP};
+use super::grid::{for_each_unknown_column, Geometry, Layout, Status, Var, NONE, XM, XP, YM, YP};
 use crate::error::Result;
 use rayon::prelude::*;
 
@@ -433,22 +433,15 @@ pub fn residual(l: &Layout, h: f64, alpha: f64, x: &[f64], b: &[f64], out: &mut 
 /// `out = (α − Δ) x` on unknown slots.
 fn apply(l: &Layout, h: f64, alpha: f64, x: &[f64], out: &mut [f64]) {
     let ih2 = 1.0 / (h * h);
-    let nzv = l.nzv;
     let (k0, k1) = l.k_range();
-    out[nzv..].par_chunks_mut(nzv).zip(l.columns.par_iter()).enumerate().with_min_len(PAR_MIN).for_each(
-        |(c, (o, col))| {
-            if col.status != Status::Unknown {
-                return;
-            }
-            let c = c as u32;
-            let base = l.base(c);
-            let (nb, sc_in) = nb_bases(l, c);
-            for k in k0..k1 {
-                let (s, sc) = neighbours(l, &nb, base, k, |i| x[i]);
-                o[k] = (alpha + (6.0 - sc_in - sc) * ih2) * x[base + k] - s * ih2;
-            }
-        },
-    );
+    for_each_unknown_column(l, out, |c, _, o| {
+        let base = l.base(c);
+        let (nb, sc_in) = nb_bases(l, c);
+        for k in k0..k1 {
+            let (s, sc) = neighbours(l, &nb, base, k, |i| x[i]);
+            o[k] = (alpha + (6.0 - sc_in - sc) * ih2) * x[base + k] - s * ih2;
+        }
+    });
 }
 
 /// One red-black Gauss–Seidel half-sweep over the slots of `color`.
@@ -590,29 +583,16 @@ fn restrict(fl: &Layout, r: &[f64], cl: &Layout, cb: &mut [f64]) {
     });
 }
 
-/// Value of the neighbour of column `c` (value `xc` at slot k) in direction `dir`, and the
-/// neighbour column (`NONE` when it is a boundary image).
-#[inline(always)]
-fn nb_val(l: &Layout, x: &[f64], c: u32, dir: usize, k: usize, xc: f64) -> (f64, u32) {
-    let col = &l.columns[c as usize];
-    let n = col.nb[dir];
-    if n == NONE {
-        (col.selfc[dir] * xc, NONE)
-    } else {
-        (x[l.base(n) + k], n)
-    }
-}
-
 /// In-plane bilinear corner values at coarse slot k: (c00, c10, c01, c11).
 #[inline(always)]
 fn plane_corners(l: &Layout, x: &[f64], c: u32, dx: usize, dy: usize, k: usize) -> [f64; 4] {
     let c00 = x[l.base(c) + k];
-    let (c10, n10) = nb_val(l, x, c, dx, k, c00);
-    let (c01, n01) = nb_val(l, x, c, dy, k, c00);
+    let (c10, n10) = l.nb_value(x, c, dx, k, c00);
+    let (c01, n01) = l.nb_value(x, c, dy, k, c00);
     let c11 = if n01 != NONE {
-        nb_val(l, x, n01, dx, k, c01).0
+        l.nb_value(x, n01, dx, k, c01).0
     } else if n10 != NONE {
-        nb_val(l, x, n10, dy, k, c10).0
+        l.nb_value(x, n10, dy, k, c10).0
     } else {
         l.columns[c as usize].selfc[dx] * c01
     };

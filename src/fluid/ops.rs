@@ -10,7 +10,7 @@
 //! * Gradient at faces: `(p_hi − p_lo)/h`; on the outflow plane `p = 0`, so
 //!   `∂p/∂x = −2 p_lo / h` there.
 
-use super::grid::{Layout, Status, Var, NONE, XM, XP, YM, YP};
+use super::grid::{for_each_unknown_column, Layout, Status, Var, NONE, XM, XP, YM, YP};
 use rayon::prelude::*;
 
 const PAR_MIN: usize = 16;
@@ -106,82 +106,75 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
     let l = m.vel(a);
     let x = &vel[a];
     let (u, v, w) = (&vel[0], &vel[1], &vel[2]);
-    let nzv = l.nzv;
-    out[nzv..].par_chunks_mut(nzv).zip(l.columns.par_iter()).enumerate().with_min_len(PAR_MIN).for_each(
-        |(c, (o, col))| {
-            if col.status != Status::Unknown {
-                return;
-            }
-            let c = c as u32;
-            let base = l.base(c);
-            let (i, j) = (col.i, col.j);
-            let (k0, k1) = l.k_range();
-            match a {
-                0 => {
-                    // u at x-face (i, j): cells (i-1, j) and (i, j)
-                    let vs = [m.v.base_at(i - 1, j), m.v.base_at(i, j)];
-                    let vn = [m.v.base_at(i - 1, j + 1), m.v.base_at(i, j + 1)];
-                    let wc = [m.w.base_at(i - 1, j), m.w.base_at(i, j)];
-                    for k in k0..k1 {
-                        let lx = line(l, x, c, k, XM, XP);
-                        let q0 = x[base + k];
-                        let te = 0.5 * (q0 + lx[3].unwrap_or(0.0));
-                        let tw = 0.5 * (q0 + lx[1].unwrap_or(0.0));
-                        let tn = 0.5 * (v[vn[0] + k] + v[vn[1] + k]);
-                        let ts = 0.5 * (v[vs[0] + k] + v[vs[1] + k]);
-                        let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
-                        let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
-                        o[k] = flux_diff(&lx, tw, te)
-                            + flux_diff(&line(l, x, c, k, YM, YP), ts, tn)
-                            + flux_diff(&zline(l, x, base, k), tb, tt);
-                    }
-                }
-                1 => {
-                    // v at y-face (i, j): cells (i, j-1) and (i, j)
-                    let uw = [m.u.base_at(i, j - 1), m.u.base_at(i, j)];
-                    let ue = [m.u.base_at(i + 1, j - 1), m.u.base_at(i + 1, j)];
-                    let wc = [m.w.base_at(i, j - 1), m.w.base_at(i, j)];
-                    for k in k0..k1 {
-                        let ly = line(l, x, c, k, YM, YP);
-                        let q0 = x[base + k];
-                        let tn = 0.5 * (q0 + ly[3].unwrap_or(0.0));
-                        let ts = 0.5 * (q0 + ly[1].unwrap_or(0.0));
-                        let te = 0.5 * (u[ue[0] + k] + u[ue[1] + k]);
-                        let tw = 0.5 * (u[uw[0] + k] + u[uw[1] + k]);
-                        let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
-                        let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
-                        o[k] = flux_diff(&line(l, x, c, k, XM, XP), tw, te)
-                            + flux_diff(&ly, ts, tn)
-                            + flux_diff(&zline(l, x, base, k), tb, tt);
-                    }
-                }
-                _ => {
-                    // w at z-face k of cell column (i, j): cells k-1 and k
-                    let uw = m.u.base_at(i, j);
-                    let ue = m.u.base_at(i + 1, j);
-                    let vs = m.v.base_at(i, j);
-                    let vn = m.v.base_at(i, j + 1);
-                    for k in k0..k1 {
-                        let lz = zline(l, x, base, k);
-                        let q0 = x[base + k];
-                        let tt = 0.5 * (q0 + lz[3].unwrap_or(0.0));
-                        let tb = 0.5 * (q0 + lz[1].unwrap_or(0.0));
-                        let te = 0.5 * (u[ue + k - 1] + u[ue + k]);
-                        let tw = 0.5 * (u[uw + k - 1] + u[uw + k]);
-                        let tn = 0.5 * (v[vn + k - 1] + v[vn + k]);
-                        let ts = 0.5 * (v[vs + k - 1] + v[vs + k]);
-                        o[k] = flux_diff(&line(l, x, c, k, XM, XP), tw, te)
-                            + flux_diff(&line(l, x, c, k, YM, YP), ts, tn)
-                            + flux_diff(&lz, tb, tt);
-                    }
+    for_each_unknown_column(l, out, |c, col, o| {
+        let base = l.base(c);
+        let (i, j) = (col.i, col.j);
+        let (k0, k1) = l.k_range();
+        match a {
+            0 => {
+                // u at x-face (i, j): cells (i-1, j) and (i, j)
+                let vs = [m.v.base_at(i - 1, j), m.v.base_at(i, j)];
+                let vn = [m.v.base_at(i - 1, j + 1), m.v.base_at(i, j + 1)];
+                let wc = [m.w.base_at(i - 1, j), m.w.base_at(i, j)];
+                for k in k0..k1 {
+                    let lx = line(l, x, c, k, XM, XP);
+                    let q0 = x[base + k];
+                    let te = 0.5 * (q0 + lx[3].unwrap_or(0.0));
+                    let tw = 0.5 * (q0 + lx[1].unwrap_or(0.0));
+                    let tn = 0.5 * (v[vn[0] + k] + v[vn[1] + k]);
+                    let ts = 0.5 * (v[vs[0] + k] + v[vs[1] + k]);
+                    let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
+                    let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
+                    o[k] = flux_diff(&lx, tw, te)
+                        + flux_diff(&line(l, x, c, k, YM, YP), ts, tn)
+                        + flux_diff(&zline(l, x, base, k), tb, tt);
                 }
             }
-            let ihh = 1.0 / m.h();
-            for v in o[k0..k1].iter_mut() {
-                *v *= ihh;
+            1 => {
+                // v at y-face (i, j): cells (i, j-1) and (i, j)
+                let uw = [m.u.base_at(i, j - 1), m.u.base_at(i, j)];
+                let ue = [m.u.base_at(i + 1, j - 1), m.u.base_at(i + 1, j)];
+                let wc = [m.w.base_at(i, j - 1), m.w.base_at(i, j)];
+                for k in k0..k1 {
+                    let ly = line(l, x, c, k, YM, YP);
+                    let q0 = x[base + k];
+                    let tn = 0.5 * (q0 + ly[3].unwrap_or(0.0));
+                    let ts = 0.5 * (q0 + ly[1].unwrap_or(0.0));
+                    let te = 0.5 * (u[ue[0] + k] + u[ue[1] + k]);
+                    let tw = 0.5 * (u[uw[0] + k] + u[uw[1] + k]);
+                    let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
+                    let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
+                    o[k] = flux_diff(&line(l, x, c, k, XM, XP), tw, te)
+                        + flux_diff(&ly, ts, tn)
+                        + flux_diff(&zline(l, x, base, k), tb, tt);
+                }
             }
-        },
-    );
+            _ => {
+                // w at z-face k of cell column (i, j): cells k-1 and k
+                let uw = m.u.base_at(i, j);
+                let ue = m.u.base_at(i + 1, j);
+                let vs = m.v.base_at(i, j);
+                let vn = m.v.base_at(i, j + 1);
+                for k in k0..k1 {
+                    let lz = zline(l, x, base, k);
+                    let q0 = x[base + k];
+                    let tt = 0.5 * (q0 + lz[3].unwrap_or(0.0));
+                    let tb = 0.5 * (q0 + lz[1].unwrap_or(0.0));
+                    let te = 0.5 * (u[ue + k - 1] + u[ue + k]);
+                    let tw = 0.5 * (u[uw + k - 1] + u[uw + k]);
+                    let tn = 0.5 * (v[vn + k - 1] + v[vn + k]);
+                    let ts = 0.5 * (v[vs + k - 1] + v[vs + k]);
+                    o[k] = flux_diff(&line(l, x, c, k, XM, XP), tw, te)
+                        + flux_diff(&line(l, x, c, k, YM, YP), ts, tn)
+                        + flux_diff(&lz, tb, tt);
+                }
+            }
+        }
+        let ihh = 1.0 / m.h();
+        for v in o[k0..k1].iter_mut() {
+            *v *= ihh;
+        }
+    });
 }
 
 impl Mac<'_> {
