@@ -28,6 +28,8 @@
 //! * [`case`] — TOML schema, validation, resolved parameters.
 //! * [`fluid`] — MAC grid of fluid cells only ([`fluid::grid`]), multigrid
 //!   ([`fluid::multigrid`]), coupled operators ([`fluid::ops`]), the solver.
+//! * [`membrane`] — capsule membrane, independent of the grid: icosphere meshes, strain-energy
+//!   laws, constant-strain-triangle elastic forces, surface geometry.
 //! * [`scene`] — duct and corner geometries, the exact duct profile, wall surfaces.
 //! * [`sim`] — the time loop.
 //! * [`diagnostics`] — pure functions of the state (scalars, the mid-plane slice).
@@ -44,6 +46,7 @@ pub mod case;
 pub mod diagnostics;
 pub mod error;
 pub mod fluid;
+pub mod membrane;
 pub mod record;
 pub mod scene;
 pub mod sim;

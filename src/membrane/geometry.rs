@@ -1,0 +1,217 @@
+//! Geometric quantities of a closed triangulated surface at given node positions.
+//!
+//! With triangle t = (x0, x1, x2) counter-clockwise seen from outside and
+//! `N_t = (x1 − x0) × (x2 − x0)` (twice the area times the outward normal):
+//!
+//! ```text
+//! area        A = Σ_t |N_t| / 2
+//! volume      V = (1/3) ∮ x·n dA = Σ_t (x0 − o)·((x1 − o) × (x2 − o)) / 6      (divergence theorem)
+//! centroid    X = o + Σ_t V_t (x0 + x1 + x2 − 3o)/4 / V,   V_t the signed tetrahedron (o, x0, x1, x2)
+//! node normal n_i = Σ_{t∋i} N_t / |Σ_{t∋i} N_t|                               (area-weighted)
+//! node area   A_i = Σ_{t∋i} |N_t| / 6                                          (one third each)
+//! ```
+//!
+//! `o` is the mean of the nodes (it cancels exactly; it only reduces rounding). Also: the
+//! area-weighted mean and the maximum of σ2 over the triangles, edge-length statistics and the
+//! minimum interior angle (mesh quality).
+
+use nalgebra::Vector3;
+
+use super::elastic::TriangleState;
+use super::mesh::Mesh;
+use crate::error::{Error, Result};
+
+fn check(mesh: &Mesh, x: &[Vector3<f64>]) -> Result<()> {
+    if x.len() != mesh.n_nodes() {
+        return Err(Error::Geometry(format!("membrane geometry: {} positions for {} nodes", x.len(), mesh.n_nodes())));
+    }
+    Ok(())
+}
+
+fn check_out(mesh: &Mesh, x: &[Vector3<f64>], n_out: usize) -> Result<()> {
+    check(mesh, x)?;
+    if n_out != mesh.n_nodes() {
+        return Err(Error::Geometry(format!("membrane geometry: output of {n_out} for {} nodes", mesh.n_nodes())));
+    }
+    Ok(())
+}
+
+#[inline]
+fn twice_area_normal(x: &[Vector3<f64>], t: &[usize; 3]) -> Vector3<f64> {
+    (x[t[1]] - x[t[0]]).cross(&(x[t[2]] - x[t[0]]))
+}
+
+fn mean_node(x: &[Vector3<f64>]) -> Vector3<f64> {
+    if x.is_empty() {
+        return Vector3::zeros();
+    }
+    x.iter().sum::<Vector3<f64>>() / x.len() as f64
+}
+
+/// Total surface area.
+pub fn area(mesh: &Mesh, x: &[Vector3<f64>]) -> Result<f64> {
+    check(mesh, x)?;
+    Ok(mesh.triangles().iter().map(|t| 0.5 * twice_area_normal(x, t).norm()).sum())
+}
+
+/// Enclosed volume (positive for outward-oriented triangles).
+pub fn volume(mesh: &Mesh, x: &[Vector3<f64>]) -> Result<f64> {
+    check(mesh, x)?;
+    let o = mean_node(x);
+    Ok(mesh.triangles().iter().map(|t| (x[t[0]] - o).dot(&(x[t[1]] - o).cross(&(x[t[2]] - o)))).sum::<f64>() / 6.0)
+}
+
+/// Volume centroid of the enclosed region.
+pub fn centroid(mesh: &Mesh, x: &[Vector3<f64>]) -> Result<Vector3<f64>> {
+    check(mesh, x)?;
+    let o = mean_node(x);
+    let mut v = 0.0;
+    let mut m = Vector3::zeros();
+    for t in mesh.triangles() {
+        let (a, b, c) = (x[t[0]] - o, x[t[1]] - o, x[t[2]] - o);
+        let vt = a.dot(&b.cross(&c)) / 6.0;
+        v += vt;
+        m += vt * (a + b + c) / 4.0;
+    }
+    if v == 0.0 || !v.is_finite() {
+        return Err(Error::Geometry("membrane geometry: zero enclosed volume".into()));
+    }
+    Ok(o + m / v)
+}
+
+/// Mean of the node positions (the study's own centroid convention).
+pub fn node_mean(x: &[Vector3<f64>]) -> Vector3<f64> {
+    mean_node(x)
+}
+
+/// Area-weighted outward unit normals at the nodes, written into `out`.
+pub fn node_normals(mesh: &Mesh, x: &[Vector3<f64>], out: &mut [Vector3<f64>]) -> Result<()> {
+    check_out(mesh, x, out.len())?;
+    for (i, n) in out.iter_mut().enumerate() {
+        let mut s = Vector3::zeros();
+        for &(t, _) in mesh.node_corners(i) {
+            s += twice_area_normal(x, &mesh.triangles()[t]);
+        }
+        let norm = s.norm();
+        if !(norm > 0.0 && norm.is_finite()) {
+            return Err(Error::Geometry(format!("membrane geometry: no normal at node {i}")));
+        }
+        *n = s / norm;
+    }
+    Ok(())
+}
+
+/// Node areas (one third of each adjacent triangle's area), written into `out`.
+pub fn node_areas(mesh: &Mesh, x: &[Vector3<f64>], out: &mut [f64]) -> Result<()> {
+    check_out(mesh, x, out.len())?;
+    for (i, a) in out.iter_mut().enumerate() {
+        *a = mesh.node_corners(i).iter().map(|&(t, _)| twice_area_normal(x, &mesh.triangles()[t]).norm()).sum::<f64>()
+            / 6.0;
+    }
+    Ok(())
+}
+
+/// (area-weighted mean, maximum) of σ2 over the triangles, weighted by the current areas.
+pub fn sigma2_stats(states: &[TriangleState]) -> (f64, f64) {
+    let w: f64 = states.iter().map(|s| s.area).sum();
+    let mean = if w > 0.0 { states.iter().map(|s| s.area * s.sigma2).sum::<f64>() / w } else { 0.0 };
+    let max = states.iter().map(|s| s.sigma2).fold(f64::NEG_INFINITY, f64::max);
+    (mean, max)
+}
+
+/// Edge-length statistics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeStats {
+    pub min: f64,
+    pub mean: f64,
+    pub max: f64,
+}
+
+/// Minimum, mean and maximum edge length.
+pub fn edge_stats(mesh: &Mesh, x: &[Vector3<f64>]) -> Result<EdgeStats> {
+    check(mesh, x)?;
+    let edges = mesh.edges();
+    if edges.is_empty() {
+        return Err(Error::Geometry("membrane geometry: mesh has no edges".into()));
+    }
+    let (mut min, mut max, mut sum) = (f64::INFINITY, 0.0f64, 0.0);
+    for e in edges {
+        let l = (x[e[1]] - x[e[0]]).norm();
+        min = min.min(l);
+        max = max.max(l);
+        sum += l;
+    }
+    Ok(EdgeStats { min, mean: sum / edges.len() as f64, max })
+}
+
+/// Smallest interior angle of all triangles, in radians.
+pub fn min_angle(mesh: &Mesh, x: &[Vector3<f64>]) -> Result<f64> {
+    check(mesh, x)?;
+    let mut m = std::f64::consts::PI;
+    for t in mesh.triangles() {
+        for k in 0..3 {
+            let a = x[t[(k + 1) % 3]] - x[t[k]];
+            let b = x[t[(k + 2) % 3]] - x[t[k]];
+            m = m.min(a.cross(&b).norm().atan2(a.dot(&b)));
+        }
+    }
+    Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn sphere_geometry() {
+        let mut mesh = Mesh::icosphere(4).unwrap();
+        let shift = Vector3::new(0.3, -1.2, 2.5);
+        mesh.translate(shift);
+        let x = &mesh.positions;
+        let c = centroid(&mesh, x).unwrap();
+        assert!((c - shift).norm() < 1e-12);
+        assert!((node_mean(x) - shift).norm() < 1e-12);
+        let a = area(&mesh, x).unwrap();
+        assert!((a / (4.0 * PI) - 1.0).abs() < 5e-3);
+        let mut na = vec![0.0; mesh.n_nodes()];
+        node_areas(&mesh, x, &mut na).unwrap();
+        assert!((na.iter().sum::<f64>() / a - 1.0).abs() < 1e-12);
+        let mut n = vec![Vector3::zeros(); mesh.n_nodes()];
+        node_normals(&mesh, x, &mut n).unwrap();
+        let worst = n.iter().zip(x).map(|(ni, xi)| (ni - (xi - shift)).norm()).fold(0.0, f64::max);
+        // area-weighted normals are only first-order accurate on the irregular icosphere (≈ 6e-3 here)
+        assert!(worst < 1e-2, "{worst}");
+        let es = edge_stats(&mesh, x).unwrap();
+        assert!(es.min > 0.0 && es.min <= es.mean && es.mean <= es.max && es.max < 0.1);
+        let ma = min_angle(&mesh, x).unwrap();
+        assert!(ma > 0.8 && ma <= PI / 3.0 + 1e-12, "{ma}");
+        assert!(area(&mesh, &x[1..]).is_err());
+    }
+
+    #[test]
+    fn ellipsoid_centroid_volume() {
+        let axes = [1.4, 0.9, 0.7];
+        let mut mesh = Mesh::ellipsoid(3, axes).unwrap();
+        // asymmetric shape: squash the upper half
+        for p in mesh.positions.iter_mut() {
+            if p.z > 0.0 {
+                p.z *= 0.5;
+            }
+        }
+        let v = volume(&mesh, &mesh.positions).unwrap();
+        let exact = 4.0 * PI / 3.0 * axes[0] * axes[1] * axes[2] * 0.75;
+        assert!((v / exact - 1.0).abs() < 2e-2);
+        // exact half-ellipsoid centroids: z = +3c'/8 and −3c/8, volume weights 1/3 and 2/3
+        let zc = (0.5 * 3.0 * 0.35 / 8.0 - 3.0 * 0.7 / 8.0) / 1.5;
+        let c = centroid(&mesh, &mesh.positions).unwrap();
+        assert!((c.z - zc).abs() < 1e-2 && c.x.abs() < 1e-12 && c.y.abs() < 1e-12, "{c:?} vs {zc}");
+    }
+
+    #[test]
+    fn sigma2_statistics() {
+        let s = |sigma2, area| TriangleState { sigma2, area, ..Default::default() };
+        let (mean, max) = sigma2_stats(&[s(1.0, 1.0), s(3.0, 3.0)]);
+        assert!((mean - 2.5).abs() < 1e-15 && max == 3.0);
+    }
+}
