@@ -125,3 +125,38 @@ pub fn run(n_across: usize, re: f64, warmup: usize, steps: usize, repeats: usize
         mean_pressure_cycles: pc / nsteps,
     })
 }
+
+/// Membrane force evaluations per second on a sphere of `level`, inflated by 5 % and
+/// perturbed so that every triangle is strained: (serial, parallel) elastic evaluations/s,
+/// median of `repeats` timings of `evals` evaluations each.
+pub fn membrane_elastic(level: usize, evals: usize, repeats: usize) -> Result<(usize, f64, f64)> {
+    use crate::membrane::{Elastic, Mesh, NeoHookean, TriangleState};
+    use nalgebra::Vector3;
+    let mesh = Mesh::icosphere(level)?;
+    let el = Elastic::new(&mesh)?;
+    let law = NeoHookean::new(1.0)?;
+    let x: Vec<Vector3<f64>> =
+        mesh.positions.iter().enumerate().map(|(i, p)| p * (1.05 + 0.01 * ((i * 7919 % 97) as f64 / 97.0))).collect();
+    let mut f = vec![Vector3::zeros(); x.len()];
+    let mut st = vec![TriangleState::default(); mesh.n_triangles()];
+    let mut el = el;
+    let mut time = |par: bool| -> Result<f64> {
+        let mut rates = Vec::new();
+        for _ in 0..repeats {
+            let t = Instant::now();
+            for _ in 0..evals {
+                if par {
+                    el.forces_par(&law, &x, &mut f, &mut st)?;
+                } else {
+                    el.forces(&law, &x, &mut f, &mut st)?;
+                }
+            }
+            rates.push(evals as f64 / t.elapsed().as_secs_f64());
+        }
+        rates.sort_by(f64::total_cmp);
+        Ok(rates[rates.len() / 2])
+    };
+    let s = time(false)?;
+    let p = time(true)?;
+    Ok((mesh.n_nodes(), s, p))
+}

@@ -76,6 +76,19 @@ enum Command {
         #[arg(long, default_value_t = 3)]
         repeats: usize,
     },
+    /// Benchmark membrane force evaluations (not a test).
+    BenchMembrane(MembraneBench),
+}
+
+#[derive(Args)]
+struct MembraneBench {
+    /// Icosphere levels (4 = 2562 nodes, 5 = 10242).
+    #[arg(long, value_delimiter = ',', default_value = "4,5")]
+    levels: Vec<usize>,
+    #[arg(long, default_value_t = 200)]
+    evals: usize,
+    #[arg(long, default_value_t = 5)]
+    repeats: usize,
 }
 
 #[derive(Args)]
@@ -132,6 +145,15 @@ fn dispatch(cli: Cli) -> Result<()> {
                 c.validate()?;
             }
             run(&c, save, spawn, connect, mcap, plain)
+        }
+        Command::BenchMembrane(m) => {
+            out!("| level | nodes | elastic, 1 thread [evals/s] | elastic, rayon [evals/s] |");
+            out!("|---|---|---|---|");
+            for l in m.levels {
+                let (n, s, p) = bench::membrane_elastic(l, m.evals, m.repeats)?;
+                out!("| {l} | {n} | {s:.0} | {p:.0} |");
+            }
+            Ok(())
         }
         Command::Bench { cells_across, re, steps, repeats } => {
             let bw = bench::copy_bandwidth();

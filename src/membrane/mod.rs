@@ -39,11 +39,13 @@
 //!   tensions, serial and deterministic parallel versions.
 //! * [`geometry`] — area, enclosed volume, volume centroid, node normals and areas, tension and
 //!   mesh-quality statistics.
+//! * [`volume`] — the optional minimal-norm volume correction (reported whenever used).
 
 pub mod elastic;
 pub mod geometry;
 pub mod law;
 pub mod mesh;
+pub mod volume;
 
 pub use elastic::{Elastic, TriangleState};
 pub use law::{MembraneLaw, NeoHookean, Skalak, SurfaceLaw};
