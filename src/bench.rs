@@ -126,29 +126,50 @@ pub fn run(n_across: usize, re: f64, warmup: usize, steps: usize, repeats: usize
     })
 }
 
-/// Membrane force evaluations per second on a sphere of `level`, inflated by 5 % and
-/// perturbed so that every triangle is strained: (serial, parallel) elastic evaluations/s,
-/// median of `repeats` timings of `evals` evaluations each.
-pub fn membrane_elastic(level: usize, evals: usize, repeats: usize) -> Result<(usize, f64, f64)> {
-    use crate::membrane::{Elastic, Mesh, NeoHookean, TriangleState};
+/// Membrane force evaluations per second on a sphere of `level`, inflated by 5–6 % with a
+/// node-to-node variation so that every triangle is strained; median of `repeats` timings of
+/// `evals` evaluations each.
+#[derive(Clone, Copy, Debug)]
+pub struct MembraneRates {
+    pub nodes: usize,
+    pub elastic: [f64; 2],
+    pub bending: [f64; 2],
+    pub both: [f64; 2],
+}
+
+/// Rates for [serial, rayon] of elastic, bending (paraboloid fit) and both together.
+pub fn membrane(level: usize, evals: usize, repeats: usize) -> Result<MembraneRates> {
+    use crate::membrane::{Bending, Curvatures, Elastic, Mesh, NeoHookean, TriangleState};
     use nalgebra::Vector3;
     let mesh = Mesh::icosphere(level)?;
-    let el = Elastic::new(&mesh)?;
+    let mut el = Elastic::new(&mesh)?;
     let law = NeoHookean::new(1.0)?;
+    let bend = Bending::new(0.015, -2.09)?;
     let x: Vec<Vector3<f64>> =
         mesh.positions.iter().enumerate().map(|(i, p)| p * (1.05 + 0.01 * ((i * 7919 % 97) as f64 / 97.0))).collect();
-    let mut f = vec![Vector3::zeros(); x.len()];
+    let n = x.len();
+    let mut f = vec![Vector3::zeros(); n];
+    let mut fb = vec![Vector3::zeros(); n];
     let mut st = vec![TriangleState::default(); mesh.n_triangles()];
-    let mut el = el;
-    let mut time = |par: bool| -> Result<f64> {
+    let mut curv = Curvatures::new(n);
+    let mut time = |what: usize, par: bool| -> Result<f64> {
         let mut rates = Vec::new();
         for _ in 0..repeats {
             let t = Instant::now();
             for _ in 0..evals {
-                if par {
-                    el.forces_par(&law, &x, &mut f, &mut st)?;
-                } else {
-                    el.forces(&law, &x, &mut f, &mut st)?;
+                if what != 1 {
+                    if par {
+                        el.forces_par(&law, &x, &mut f, &mut st)?;
+                    } else {
+                        el.forces(&law, &x, &mut f, &mut st)?;
+                    }
+                }
+                if what != 0 {
+                    if par {
+                        bend.forces_par(&mesh, &x, &mut curv, &mut fb)?;
+                    } else {
+                        bend.forces(&mesh, &x, &mut curv, &mut fb)?;
+                    }
                 }
             }
             rates.push(evals as f64 / t.elapsed().as_secs_f64());
@@ -156,7 +177,10 @@ pub fn membrane_elastic(level: usize, evals: usize, repeats: usize) -> Result<(u
         rates.sort_by(f64::total_cmp);
         Ok(rates[rates.len() / 2])
     };
-    let s = time(false)?;
-    let p = time(true)?;
-    Ok((mesh.n_nodes(), s, p))
+    Ok(MembraneRates {
+        nodes: n,
+        elastic: [time(0, false)?, time(0, true)?],
+        bending: [time(1, false)?, time(1, true)?],
+        both: [time(2, false)?, time(2, true)?],
+    })
 }

@@ -147,11 +147,21 @@ fn dispatch(cli: Cli) -> Result<()> {
             run(&c, save, spawn, connect, mcap, plain)
         }
         Command::BenchMembrane(m) => {
-            out!("| level | nodes | elastic, 1 thread [evals/s] | elastic, rayon [evals/s] |");
-            out!("|---|---|---|---|");
+            out!("force evaluations per second (1 thread / rayon):");
+            out!("| level | nodes | elastic | bending | elastic + bending |");
+            out!("|---|---|---|---|---|");
             for l in m.levels {
-                let (n, s, p) = bench::membrane_elastic(l, m.evals, m.repeats)?;
-                out!("| {l} | {n} | {s:.0} | {p:.0} |");
+                let r = bench::membrane(l, m.evals, m.repeats)?;
+                out!(
+                    "| {l} | {} | {:.0} / {:.0} | {:.0} / {:.0} | {:.0} / {:.0} |",
+                    r.nodes,
+                    r.elastic[0],
+                    r.elastic[1],
+                    r.bending[0],
+                    r.bending[1],
+                    r.both[0],
+                    r.both[1]
+                );
             }
             Ok(())
         }

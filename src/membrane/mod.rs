@@ -39,14 +39,21 @@
 //!   tensions, serial and deterministic parallel versions.
 //! * [`geometry`] — area, enclosed volume, volume centroid, node normals and areas, tension and
 //!   mesh-quality statistics.
+//! * [`bending`] — Helfrich bending: κ, κg and Δsκ by paraboloid fitting of the one-ring (as in
+//!   the study), nodal forces `2 Eb (Δsκ + 2(κ − κ0)(κ² − κg + κ0κ)) A_i n_i` (outward n, κ = +1/R
+//!   on a sphere, A_i the mixed Voronoi area) and the energy `2 Eb Σ (κ_i − κ0)² A_i`.
+//! * [`shapes`] — the biconcave (Evans–Fung) test shape and its exact κ, κg, Δsκ.
 //! * [`volume`] — the optional minimal-norm volume correction (reported whenever used).
 
+pub mod bending;
 pub mod elastic;
 pub mod geometry;
 pub mod law;
 pub mod mesh;
+pub mod shapes;
 pub mod volume;
 
+pub use bending::{Bending, Curvatures, Kappa0};
 pub use elastic::{Elastic, TriangleState};
 pub use law::{MembraneLaw, NeoHookean, Skalak, SurfaceLaw};
 pub use mesh::Mesh;
