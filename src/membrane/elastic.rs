@@ -105,23 +105,7 @@ impl Elastic {
             dm_inv.push(inv);
             area0.push(0.5 * dm.determinant());
         }
-        let mut corner_start = vec![0usize; n + 1];
-        for tri in triangles {
-            for &i in tri {
-                corner_start[i + 1] += 1;
-            }
-        }
-        for i in 0..n {
-            corner_start[i + 1] += corner_start[i];
-        }
-        let mut fill = corner_start.clone();
-        let mut corners = vec![(0usize, 0usize); triangles.len() * 3];
-        for (t, tri) in triangles.iter().enumerate() {
-            for (c, &i) in tri.iter().enumerate() {
-                corners[fill[i]] = (t, c);
-                fill[i] += 1;
-            }
-        }
+        let (corner_start, corners) = super::mesh::corner_lists(n, triangles);
         Ok(Elastic {
             reference: Reference { triangles: triangles.to_vec(), dm_inv, area0, corner_start, corners },
             scratch: vec![[Vector3::zeros(); 3]; triangles.len()],

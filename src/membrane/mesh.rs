@@ -137,23 +137,7 @@ impl Mesh {
             }
         }
         // node -> (triangle, corner), in triangle order
-        let mut corner_start = vec![0usize; n + 1];
-        for tri in &triangles {
-            for &i in tri {
-                corner_start[i + 1] += 1;
-            }
-        }
-        for i in 0..n {
-            corner_start[i + 1] += corner_start[i];
-        }
-        let mut fill = corner_start.clone();
-        let mut corners = vec![(0usize, 0usize); triangles.len() * 3];
-        for (t, tri) in triangles.iter().enumerate() {
-            for (c, &i) in tri.iter().enumerate() {
-                corners[fill[i]] = (t, c);
-                fill[i] += 1;
-            }
-        }
+        let (corner_start, corners) = corner_lists(n, &triangles);
         // ordered one-rings
         let mut ring_start = Vec::with_capacity(n + 1);
         let mut ring = Vec::with_capacity(triangles.len() * 3);
@@ -292,6 +276,29 @@ fn icosahedron() -> (Vec<Vector3<f64>>, Vec<[usize; 3]>) {
         }
     }
     (x, tri)
+}
+
+/// Node → (triangle, corner) lists in compressed form: `corners[start[i]..start[i + 1]]` are the
+/// corners of node i, in triangle order.
+pub(crate) fn corner_lists(n: usize, triangles: &[[usize; 3]]) -> (Vec<usize>, Vec<(usize, usize)>) {
+    let mut start = vec![0usize; n + 1];
+    for tri in triangles {
+        for &i in tri {
+            start[i + 1] += 1;
+        }
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut corners = vec![(0usize, 0usize); triangles.len() * 3];
+    for (t, tri) in triangles.iter().enumerate() {
+        for (c, &i) in tri.iter().enumerate() {
+            corners[fill[i]] = (t, c);
+            fill[i] += 1;
+        }
+    }
+    (start, corners)
 }
 
 #[cfg(test)]
