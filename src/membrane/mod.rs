@@ -48,6 +48,7 @@
 pub mod bending;
 pub mod elastic;
 pub mod geometry;
+pub mod juelicher;
 pub mod law;
 pub mod mesh;
 pub mod shapes;
