@@ -1,5 +1,9 @@
 //! The fluid step allocates nothing: a counting global allocator sees zero allocations across
-//! steps of the corner solver (after a warm-up step that lets rayon start its threads).
+//! steps of the corner solver (after warm-up steps that let rayon start its threads).
+//!
+//! The steps run on a one-thread rayon pool so that the count is deterministic: with several
+//! threads, rayon's work-stealing deques occasionally grow or shrink their buffers (seen once:
+//! 2 allocations in 10 steps on a loaded machine) — rayon's bookkeeping, not the solver's.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -38,7 +42,7 @@ fn fluid_step_does_not_allocate() {
     // Run inside the pool, as `Simulation::run` does: parallel loops started from outside a
     // worker go through rayon's global injector queue, which allocates a block every 63 jobs
     // (rayon's, not ours).
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let (before, after) = pool.install(|| {
         sim.fluid.step(0.02);
         let before = ALLOCS.load(Ordering::SeqCst);
