@@ -120,6 +120,40 @@ pub enum Kappa0 {
     PerNode(Vec<f64>),
 }
 
+impl Kappa0 {
+    /// κ0 at node `i`.
+    #[inline]
+    pub fn at(&self, i: usize) -> f64 {
+        match self {
+            Kappa0::Uniform(k) => *k,
+            Kappa0::PerNode(k) => k[i],
+        }
+    }
+    /// Check a bending modulus and this κ0 for a bending operator's constructor.
+    pub(crate) fn validate(&self, eb: f64) -> Result<()> {
+        if !(eb.is_finite() && eb >= 0.0) {
+            return Err(Error::case("membrane.bending_modulus", eb, "a finite value ≥ 0"));
+        }
+        let finite = match self {
+            Kappa0::Uniform(k) => k.is_finite(),
+            Kappa0::PerNode(k) => k.iter().all(|k| k.is_finite()),
+        };
+        if !finite {
+            return Err(Error::case("membrane.reference_curvature", "non-finite", "finite values"));
+        }
+        Ok(())
+    }
+    /// Check a per-node κ0 against the node count `n`; `who` names the operator in the error.
+    pub(crate) fn check_len(&self, n: usize, who: &str) -> Result<()> {
+        match self {
+            Kappa0::PerNode(k) if k.len() != n => {
+                Err(geometry_error(format!("membrane {who}: {} values of κ0 for {n} nodes", k.len())))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
 /// Helfrich bending with modulus `eb` and spontaneous curvature κ0.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bending {
@@ -138,16 +172,7 @@ impl Bending {
     }
     /// Bending with the given κ0.
     pub fn with_kappa0(eb: f64, kappa0: Kappa0) -> Result<Bending> {
-        if !(eb.is_finite() && eb >= 0.0) {
-            return Err(Error::case("membrane.bending_modulus", eb, "a finite value ≥ 0"));
-        }
-        let finite = match &kappa0 {
-            Kappa0::Uniform(k) => k.is_finite(),
-            Kappa0::PerNode(k) => k.iter().all(|k| k.is_finite()),
-        };
-        if !finite {
-            return Err(Error::case("membrane.reference_curvature", "non-finite", "finite values"));
-        }
+        kappa0.validate(eb)?;
         Ok(Bending { eb, kappa0 })
     }
     /// Bending modulus.
@@ -161,18 +186,10 @@ impl Bending {
     /// κ0 at node `i`.
     #[inline]
     pub fn kappa0_at(&self, i: usize) -> f64 {
-        match &self.kappa0 {
-            Kappa0::Uniform(k) => *k,
-            Kappa0::PerNode(k) => k[i],
-        }
+        self.kappa0.at(i)
     }
     fn check_kappa0(&self, n: usize) -> Result<()> {
-        match &self.kappa0 {
-            Kappa0::PerNode(k) if k.len() != n => {
-                Err(geometry_error(format!("membrane bending: {} values of κ0 for {n} nodes", k.len())))
-            }
-            _ => Ok(()),
-        }
+        self.kappa0.check_len(n, "bending")
     }
 
     /// Normal force per unit area at node i from its curvatures:

@@ -129,16 +129,7 @@ impl Juelicher {
     }
     /// Bending with the given κ0.
     pub fn with_kappa0(eb: f64, kappa0: Kappa0) -> Result<Juelicher> {
-        if !(eb.is_finite() && eb >= 0.0) {
-            return Err(Error::case("membrane.bending_modulus", eb, "a finite value ≥ 0"));
-        }
-        let finite = match &kappa0 {
-            Kappa0::Uniform(k) => k.is_finite(),
-            Kappa0::PerNode(k) => k.iter().all(|k| k.is_finite()),
-        };
-        if !finite {
-            return Err(Error::case("membrane.reference_curvature", "non-finite", "finite values"));
-        }
+        kappa0.validate(eb)?;
         Ok(Juelicher { eb, kappa0, de_dl: Vec::new(), de_da: Vec::new() })
     }
     /// Bending modulus.
@@ -152,18 +143,10 @@ impl Juelicher {
     /// κ0 at node `i`.
     #[inline]
     pub fn kappa0_at(&self, i: usize) -> f64 {
-        match &self.kappa0 {
-            Kappa0::Uniform(k) => *k,
-            Kappa0::PerNode(k) => k[i],
-        }
+        self.kappa0.at(i)
     }
     fn check_kappa0(&self, n: usize) -> Result<()> {
-        match &self.kappa0 {
-            Kappa0::PerNode(k) if k.len() != n => {
-                Err(geometry_error(format!("membrane Jülicher bending: {} values of κ0 for {n} nodes", k.len())))
-            }
-            _ => Ok(()),
-        }
+        self.kappa0.check_len(n, "Jülicher bending")
     }
 
     /// Discrete mean curvature `κ_i = L_i / A_i` per node, into `out` (one value per node).
