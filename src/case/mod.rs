@@ -281,15 +281,7 @@ impl Case {
         let cells = geometry.cell_count();
         let (x0, x1) = geometry.x_extent();
         let bounding_box_cells = (x1 - x0) as usize * geometry.ny() * geometry.nz;
-        let mut levels = 1;
-        let mut g = geometry.clone();
-        while let Some(c) = g.coarsen() {
-            if c.nz < 3 {
-                break;
-            }
-            levels += 1;
-            g = c;
-        }
+        let levels = geometry.multigrid_hierarchy().len();
         // arrays: 7 per velocity component (u, u_old, u*, N, N_old, rhs, force) + p, ψ, div,
         // + multigrid residuals and coarse levels (≈ 1/7 extra each); faces ≈ cells
         let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4);

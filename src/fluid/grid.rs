@@ -104,6 +104,16 @@ impl Geometry {
         })
     }
 
+    /// The multigrid levels: this grid and its exact halvings, down to the last one that keeps
+    /// at least 3 cells across (so that the coarse walls stay resolved).
+    pub fn multigrid_hierarchy(&self) -> Vec<Geometry> {
+        let mut out = vec![self.clone()];
+        while let Some(c) = out.last().and_then(Geometry::coarsen).filter(|c| c.nz >= 3) {
+            out.push(c);
+        }
+        out
+    }
+
     /// Bounding box of the domain in cell indices: (i_min, i_max_exclusive).
     pub fn x_extent(&self) -> (i32, i32) {
         let lo = self.rows.iter().map(|r| r.x0).min().unwrap_or(0);

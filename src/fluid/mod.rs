@@ -207,17 +207,8 @@ impl Fluid {
             Var::W => self.mg[3].layout(),
         }
     }
-    pub fn multigrid_levels(&self) -> usize {
-        self.mg[0].n_levels()
-    }
     pub fn cell_count(&self) -> usize {
         self.geo.cell_count()
-    }
-    /// Bytes held by the solver's arrays.
-    pub fn memory_bytes(&self) -> usize {
-        let lens: usize = self.vel.iter().map(|v| v.len()).sum::<usize>();
-        // vel, vel_old, star, adv, adv_old, rhs, force + p, psi, div + multigrid residuals (≈ 1.2×)
-        8 * (7 * lens + 3 * self.p.len()) + 8 * (lens + self.p.len()) * 12 / 10
     }
 
     fn set_inlet(&mut self, profile: &dyn Fn(f64, f64) -> f64, flux: f64) -> Result<()> {
@@ -457,15 +448,6 @@ impl Fluid {
         }
         m / dt
     }
-
-    /// Current divergence field (recomputed) and its max norm.
-    pub fn divergence(&mut self) -> f64 {
-        ops::divergence(&mac(&self.mg), &self.vel, &mut self.div)
-    }
-    /// Divergence at cell slots as last computed by [`Fluid::divergence`].
-    pub fn divergence_field(&self) -> &[f64] {
-        &self.div
-    }
 }
 
 /// Maximum that propagates NaN (so that a blown-up field cannot hide behind `f64::max`).
@@ -485,13 +467,14 @@ fn add_uniform(l: &Layout, v: &mut [f64], d: f64) {
     }
 }
 
-/// Flux through the y-face row `jf` and the area of its fluid faces.
+/// Flux through the interior y-face row `jf` and the area of its faces (the inflow plane is
+/// [`crate::diagnostics::inlet_flux`]).
 pub fn section_flux(geo: &Geometry, l: &Layout, v: &[f64], jf: i32) -> (f64, f64) {
     let h2 = geo.h * geo.h;
     let mut q = 0.0;
     let mut area = 0.0;
     for (c, col) in l.columns.iter().enumerate() {
-        if col.j == jf && (col.status == Status::Unknown || (jf == 0 && geo.inlet && geo.has_cell(col.i, 0))) {
+        if col.j == jf && col.status == Status::Unknown {
             let b = l.base(c as u32);
             q += v[b..b + l.nzv].iter().sum::<f64>() * h2;
             area += l.nzv as f64 * h2;

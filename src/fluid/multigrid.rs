@@ -88,26 +88,20 @@ const PAR_MIN: usize = 32;
 impl Multigrid {
     /// Build the hierarchy of `var` from the finest geometry down to the last exact halving.
     pub fn new(geo: &Geometry, var: Var, singular: bool) -> Result<Multigrid> {
-        let mut levels = Vec::new();
-        let mut g = geo.clone();
-        loop {
-            // second-order wall closure on the finest level only
-            let quad = levels.is_empty() && g.coarsen().is_some_and(|c| c.nz >= 3);
-            let layout = Layout::build(&g, var, quad)?;
-            let n = layout.len();
-            let first = levels.is_empty();
+        let grids = geo.multigrid_hierarchy();
+        let mut levels = Vec::with_capacity(grids.len());
+        for (n, g) in grids.iter().enumerate() {
+            // second-order wall closure on the finest level only (when there are coarse ones)
+            let first = n == 0;
+            let layout = Layout::build(g, var, first && grids.len() > 1)?;
+            let len = layout.len();
             levels.push(Level {
                 layout,
                 h: g.h,
-                x: if first { Vec::new() } else { vec![0.0; n] },
-                b: if first { Vec::new() } else { vec![0.0; n] },
-                r: vec![0.0; n],
+                x: if first { Vec::new() } else { vec![0.0; len] },
+                b: if first { Vec::new() } else { vec![0.0; len] },
+                r: vec![0.0; len],
             });
-            match g.coarsen() {
-                // keep at least 3 cells across so the coarse walls stay resolved
-                Some(c) if c.nz >= 3 => g = c,
-                _ => break,
-            }
         }
         let nc = levels.last().map(|l| l.layout.len()).unwrap_or(0);
         Ok(Multigrid {
@@ -222,10 +216,6 @@ impl Multigrid {
     }
     pub fn n_levels(&self) -> usize {
         self.levels.len()
-    }
-    /// Cells (slots) of each level, finest first.
-    pub fn level_sizes(&self) -> Vec<usize> {
-        self.levels.iter().map(|l| l.layout.unknown_slots()).collect()
     }
 
     /// Solve `(α − Δ) x = b`; `x` holds the initial guess (warm start) and the fixed
