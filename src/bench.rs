@@ -134,17 +134,20 @@ pub struct MembraneRates {
     pub nodes: usize,
     pub elastic: [f64; 2],
     pub bending: [f64; 2],
+    pub bending_one_ring: [f64; 2],
     pub both: [f64; 2],
 }
 
-/// Rates for [serial, rayon] of elastic, bending (paraboloid fit) and both together.
+/// Rates for [serial, rayon] of elastic, bending (default two-ring stencil), bending with the
+/// study's one-ring paraboloid, and elastic + default bending together.
 pub fn membrane(level: usize, evals: usize, repeats: usize) -> Result<MembraneRates> {
-    use crate::membrane::{Bending, Curvatures, Elastic, Mesh, NeoHookean, TriangleState};
+    use crate::membrane::{Bending, Curvatures, Elastic, Mesh, NeoHookean, Stencil, TriangleState};
     use nalgebra::Vector3;
     let mesh = Mesh::icosphere(level)?;
     let mut el = Elastic::new(&mesh)?;
     let law = NeoHookean::new(1.0)?;
     let bend = Bending::new(0.015, -2.09)?;
+    let bend1 = bend.clone().with_stencil(Stencil::OneRing);
     let x: Vec<Vector3<f64>> =
         mesh.positions.iter().enumerate().map(|(i, p)| p * (1.05 + 0.01 * ((i * 7919 % 97) as f64 / 97.0))).collect();
     let n = x.len();
@@ -157,7 +160,7 @@ pub fn membrane(level: usize, evals: usize, repeats: usize) -> Result<MembraneRa
         for _ in 0..repeats {
             let t = Instant::now();
             for _ in 0..evals {
-                if what != 1 {
+                if what == 0 || what == 2 {
                     if par {
                         el.forces_par(&law, &x, &mut f, &mut st)?;
                     } else {
@@ -165,10 +168,11 @@ pub fn membrane(level: usize, evals: usize, repeats: usize) -> Result<MembraneRa
                     }
                 }
                 if what != 0 {
+                    let b = if what == 3 { &bend1 } else { &bend };
                     if par {
-                        bend.forces_par(&mesh, &x, &mut curv, &mut fb)?;
+                        b.forces_par(&mesh, &x, &mut curv, &mut fb)?;
                     } else {
-                        bend.forces(&mesh, &x, &mut curv, &mut fb)?;
+                        b.forces(&mesh, &x, &mut curv, &mut fb)?;
                     }
                 }
             }
@@ -181,6 +185,7 @@ pub fn membrane(level: usize, evals: usize, repeats: usize) -> Result<MembraneRa
         nodes: n,
         elastic: [time(0, false)?, time(0, true)?],
         bending: [time(1, false)?, time(1, true)?],
+        bending_one_ring: [time(3, false)?, time(3, true)?],
         both: [time(2, false)?, time(2, true)?],
     })
 }

@@ -148,17 +148,19 @@ fn dispatch(cli: Cli) -> Result<()> {
         }
         Command::BenchMembrane(m) => {
             out!("force evaluations per second (1 thread / rayon):");
-            out!("| level | nodes | elastic | bending | elastic + bending |");
-            out!("|---|---|---|---|---|");
+            out!("| level | nodes | elastic | bending (two-ring) | bending (one-ring) | elastic + bending |");
+            out!("|---|---|---|---|---|---|");
             for l in m.levels {
                 let r = bench::membrane(l, m.evals, m.repeats)?;
                 out!(
-                    "| {l} | {} | {:.0} / {:.0} | {:.0} / {:.0} | {:.0} / {:.0} |",
+                    "| {l} | {} | {:.0} / {:.0} | {:.0} / {:.0} | {:.0} / {:.0} | {:.0} / {:.0} |",
                     r.nodes,
                     r.elastic[0],
                     r.elastic[1],
                     r.bending[0],
                     r.bending[1],
+                    r.bending_one_ring[0],
+                    r.bending_one_ring[1],
                     r.both[0],
                     r.both[1]
                 );

@@ -1,5 +1,5 @@
-//! Helfrich bending: nodal curvatures by paraboloid fitting of the one-ring, and the bending
-//! force and energy.
+//! Helfrich bending: nodal curvatures by local surface fitting (two-ring quartic by default, the
+//! study's one-ring paraboloid as an option), and the bending force and energy.
 //!
 //! Convention (SPEC.md, REFERENCES.md "Conventions"): outward normal n, mean curvature
 //! κ = +1/R on a sphere of radius R, Gaussian curvature κg, surface Laplacian Δs,
@@ -16,7 +16,18 @@
 //! is not obtuse, half the triangle area if it is obtuse at `x_i`, a quarter otherwise; the `A_i`
 //! sum to the total area exactly.
 //!
-//! # Curvatures (paraboloid fit, as in the study's `curvature-ft.h`)
+//! # Curvatures, two-ring stencil ([`Stencil::TwoRing`], the default)
+//!
+//! The patch is the two-ring (15–18 nodes on an icosphere). In the frame of the area-weighted
+//! start normal, `w` is fitted by the full quartic of [`super::fit`] (14 coefficients, linear
+//! terms included; Householder QR), and κ, κg follow from its first five coefficients by the
+//! graph formulas below (which account for the tilt β3, β4 exactly); the stored normal is the
+//! fitted one. Δsκ: a full cubic (9 coefficients) fit of `κ_j − κ_i` over the two-ring in the
+//! frame of the fitted normal, `Δsκ = 2 (β0 + β2)`. κ, κg are then O(h³) accurate (O(h⁴) on a
+//! sphere) and Δsκ converges pointwise, where the one-ring's fit of a fit does not
+//! (docs/validation.md §5).
+//!
+//! # Curvatures, one-ring stencil ([`Stencil::OneRing`], as in the study's `curvature-ft.h`)
 //!
 //! At node i, with a local orthonormal frame (t1, t2, n), every ring neighbour j gives
 //! `d = x_j − x_i`, `(u, v, w) = (d·t1, d·t2, d·n)`, and
@@ -49,6 +60,7 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
+use super::fit::{self, MAX_PATCH};
 use super::mesh::Mesh;
 use crate::error::{Error, Result};
 
@@ -58,6 +70,17 @@ pub const MAX_RING: usize = 12;
 pub const MIN_RING: usize = 5;
 /// Maximum number of paraboloid fits per node (normal re-fitting).
 pub const MAX_NORMAL_FITS: usize = 5;
+
+/// Which patch and polynomial the curvatures are fitted with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Stencil {
+    /// The study's: paraboloid on the one-ring for κ, κg and again for Δsκ.
+    OneRing,
+    /// Quartic on the two-ring for κ, κg; cubic on the two-ring for Δsκ (the default: the
+    /// κ0 = 0 sphere residual converges in the max norm, see docs/validation.md §5).
+    #[default]
+    TwoRing,
+}
 
 fn geometry_error(message: impl Into<String>) -> Error {
     Error::Geometry(message.into())
@@ -159,6 +182,7 @@ impl Kappa0 {
 pub struct Bending {
     eb: f64,
     kappa0: Kappa0,
+    stencil: Stencil,
 }
 
 impl Bending {
@@ -173,7 +197,16 @@ impl Bending {
     /// Bending with the given κ0.
     pub fn with_kappa0(eb: f64, kappa0: Kappa0) -> Result<Bending> {
         kappa0.validate(eb)?;
-        Ok(Bending { eb, kappa0 })
+        Ok(Bending { eb, kappa0, stencil: Stencil::default() })
+    }
+    /// The same bending with another curvature stencil.
+    pub fn with_stencil(mut self, stencil: Stencil) -> Bending {
+        self.stencil = stencil;
+        self
+    }
+    /// Curvature stencil.
+    pub fn stencil(&self) -> Stencil {
+        self.stencil
     }
     /// Bending modulus.
     pub fn eb(&self) -> f64 {
@@ -229,7 +262,7 @@ impl Bending {
             out.fill(Vector3::zeros());
             return Ok(());
         }
-        curvatures(mesh, x, curv)?;
+        curvatures(mesh, x, self.stencil, curv)?;
         self.forces_from(curv, out)
     }
 
@@ -246,7 +279,7 @@ impl Bending {
             out.fill(Vector3::zeros());
             return Ok(());
         }
-        curvatures_par(mesh, x, curv)?;
+        curvatures_par(mesh, x, self.stencil, curv)?;
         curv.check(out.len())?;
         self.check_kappa0(out.len())?;
         out.par_iter_mut()
@@ -273,7 +306,7 @@ impl Bending {
         if self.eb == 0.0 {
             return Ok(0.0);
         }
-        curvatures(mesh, x, curv)?;
+        curvatures(mesh, x, self.stencil, curv)?;
         self.energy_from(curv)
     }
 }
@@ -440,16 +473,7 @@ impl Local {
 
 fn fit_node(x: &[Vector3<f64>], i: usize, ring: &[usize]) -> Result<NodeFit> {
     let m = ring.len();
-    let (area, nsum) = voronoi(x, i, ring);
-    let nn = nsum.norm();
-    if !(nn > 0.0 && nn.is_finite()) {
-        return Err(geometry_error(format!("membrane bending: no normal at node {i}")));
-    }
-    let mut n = nsum / nn;
-    let h = ring.iter().map(|&j| (x[j] - x[i]).norm()).sum::<f64>() / m as f64;
-    if !(h > 0.0 && h.is_finite()) {
-        return Err(geometry_error(format!("membrane bending: degenerate ring at node {i}")));
-    }
+    let (mut n, area, h) = node_start(x, i, ring)?;
     let mut loc = Local::new();
     let mut beta = [0.0; 5];
     for _ in 0..MAX_NORMAL_FITS {
@@ -464,12 +488,109 @@ fn fit_node(x: &[Vector3<f64>], i: usize, ring: &[usize]) -> Result<NodeFit> {
             break;
         }
     }
+    let (kappa, kappa_g) = graph_curvatures(&beta, h);
+    Ok(NodeFit { kappa, kappa_g, normal: n, area })
+}
+
+/// κ and κg at the centre of the graph `w(u, v)` whose derivatives are given by the first five
+/// fit coefficients (in units scaled by h).
+#[inline]
+fn graph_curvatures(beta: &[f64], h: f64) -> (f64, f64) {
     // undo the length scaling: w/h = β0 h (u/h)² + β3 (u/h) → β0,1,2 carry 1/h
     let (b0, b1, b2, b3, b4) = (beta[0] / h, beta[1] / h, beta[2] / h, beta[3], beta[4]);
     let g = 1.0 + b3 * b3 + b4 * b4;
     let kappa = -(b0 + b2 + b0 * b4 * b4 + b2 * b3 * b3 - b1 * b3 * b4) / (g * g.sqrt());
     let kappa_g = (4.0 * b0 * b2 - b1 * b1) / (g * g);
-    Ok(NodeFit { kappa, kappa_g, normal: n, area })
+    (kappa, kappa_g)
+}
+
+/// Start normal, area and length scale of node i (shared by both stencils).
+fn node_start(x: &[Vector3<f64>], i: usize, ring: &[usize]) -> Result<(Vector3<f64>, f64, f64)> {
+    let (area, nsum) = voronoi(x, i, ring);
+    let nn = nsum.norm();
+    if !(nn > 0.0 && nn.is_finite()) {
+        return Err(geometry_error(format!("membrane bending: no normal at node {i}")));
+    }
+    let h = ring.iter().map(|&j| (x[j] - x[i]).norm()).sum::<f64>() / ring.len() as f64;
+    if !(h > 0.0 && h.is_finite()) {
+        return Err(geometry_error(format!("membrane bending: degenerate ring at node {i}")));
+    }
+    Ok((nsum / nn, area, h))
+}
+
+fn patch_of(mesh: &Mesh, i: usize, buf: &mut [usize; MAX_PATCH]) -> Result<usize> {
+    fit::two_ring(mesh, i, buf)
+        .ok_or_else(|| geometry_error(format!("membrane bending: two-ring of node {i} exceeds {MAX_PATCH} nodes")))
+}
+
+/// Fits `f_j − f_i ≈ Σ c_k monomial_k(u_j, v_j)` (N = [`fit::QUARTIC`] or [`fit::CUBIC`]) over the
+/// patch in the frame (t1, t2) with scale h; `f` gives the sampled value of patch entry k.
+fn fit_patch<const N: usize>(
+    x: &[Vector3<f64>],
+    i: usize,
+    patch: &[usize],
+    (t1, t2): (Vector3<f64>, Vector3<f64>),
+    h: f64,
+    f: impl Fn(usize, &Vector3<f64>) -> f64,
+) -> Option<[f64; N]> {
+    let mut a = [[0.0f64; N]; MAX_PATCH];
+    let mut b = [0.0f64; MAX_PATCH];
+    for (k, &j) in patch.iter().enumerate() {
+        let d = (x[j] - x[i]) / h;
+        let mono = fit::monomials(d.dot(&t1), d.dot(&t2));
+        a[k].copy_from_slice(&mono[..N]);
+        b[k] = f(j, &d);
+    }
+    fit::lsq(&mut a, &mut b, patch.len())
+}
+
+/// Two-ring stencil: one quartic height fit (with linear terms, so that the curvature formula
+/// accounts for the tilt of the start normal exactly); the normal is the fitted one.
+fn fit_node_two(mesh: &Mesh, x: &[Vector3<f64>], i: usize) -> Result<NodeFit> {
+    let (n, area, h) = node_start(x, i, ring_of(mesh, i)?)?;
+    let mut buf = [0usize; MAX_PATCH];
+    let len = patch_of(mesh, i, &mut buf)?;
+    let frame = frame(&n);
+    let beta = fit_patch::<{ fit::QUARTIC }>(x, i, &buf[..len], frame, h, |_, d| d.dot(&n))
+        .ok_or_else(|| geometry_error(format!("membrane bending: singular quartic fit at node {i}")))?;
+    let (kappa, kappa_g) = graph_curvatures(&beta, h);
+    let normal = (n - beta[3] * frame.0 - beta[4] * frame.1).normalize();
+    Ok(NodeFit { kappa, kappa_g, normal, area })
+}
+
+/// Two-ring stencil: Δsκ from a cubic fit of `κ_j − κ_i` in the frame of the fitted normal.
+fn lap_node_two(mesh: &Mesh, x: &[Vector3<f64>], i: usize, kappa: &[f64], n: &Vector3<f64>) -> Result<f64> {
+    let ring = ring_of(mesh, i)?;
+    let h = ring.iter().map(|&j| (x[j] - x[i]).norm()).sum::<f64>() / ring.len() as f64;
+    let mut buf = [0usize; MAX_PATCH];
+    let len = patch_of(mesh, i, &mut buf)?;
+    let patch = &buf[..len];
+    let beta = fit_patch::<{ fit::CUBIC }>(x, i, patch, frame(n), h, |j, _| kappa[j] - kappa[i])
+        .ok_or_else(|| geometry_error(format!("membrane bending: singular Δsκ fit at node {i}")))?;
+    Ok(2.0 * (beta[0] + beta[2]) / (h * h))
+}
+
+/// First pass at node i with the given stencil.
+fn fit_with(stencil: Stencil, mesh: &Mesh, x: &[Vector3<f64>], i: usize) -> Result<NodeFit> {
+    match stencil {
+        Stencil::OneRing => fit_node(x, i, ring_of(mesh, i)?),
+        Stencil::TwoRing => fit_node_two(mesh, x, i),
+    }
+}
+
+/// Second pass (Δsκ) at node i with the given stencil.
+fn lap_with(
+    stencil: Stencil,
+    mesh: &Mesh,
+    x: &[Vector3<f64>],
+    i: usize,
+    kappa: &[f64],
+    n: &Vector3<f64>,
+) -> Result<f64> {
+    match stencil {
+        Stencil::OneRing => lap_node(x, i, ring_of(mesh, i)?, kappa, n),
+        Stencil::TwoRing => lap_node_two(mesh, x, i, kappa, n),
+    }
 }
 
 /// Δsκ at node i: fit of `κ_j − κ_i` over the ring in the frame of the fitted normal.
@@ -487,25 +608,25 @@ fn lap_node(x: &[Vector3<f64>], i: usize, ring: &[usize], kappa: &[f64], n: &Vec
 }
 
 /// κ, κg, Δsκ, fitted normal and mixed Voronoi area at every node of `mesh` at positions `x`.
-pub fn curvatures(mesh: &Mesh, x: &[Vector3<f64>], out: &mut Curvatures) -> Result<()> {
+pub fn curvatures(mesh: &Mesh, x: &[Vector3<f64>], stencil: Stencil, out: &mut Curvatures) -> Result<()> {
     let n = mesh.n_nodes();
     check_len(mesh, x.len(), n)?;
     out.check(n)?;
     for i in 0..n {
-        let f = fit_node(x, i, ring_of(mesh, i)?)?;
+        let f = fit_with(stencil, mesh, x, i)?;
         out.kappa[i] = f.kappa;
         out.kappa_g[i] = f.kappa_g;
         out.normal[i] = f.normal;
         out.area[i] = f.area;
     }
     for i in 0..n {
-        out.lap_kappa[i] = lap_node(x, i, ring_of(mesh, i)?, &out.kappa, &out.normal[i])?;
+        out.lap_kappa[i] = lap_with(stencil, mesh, x, i, &out.kappa, &out.normal[i])?;
     }
     Ok(())
 }
 
 /// As [`curvatures`], per node on rayon threads (bitwise the same result).
-pub fn curvatures_par(mesh: &Mesh, x: &[Vector3<f64>], out: &mut Curvatures) -> Result<()> {
+pub fn curvatures_par(mesh: &Mesh, x: &[Vector3<f64>], stencil: Stencil, out: &mut Curvatures) -> Result<()> {
     let n = mesh.n_nodes();
     check_len(mesh, x.len(), n)?;
     out.check(n)?;
@@ -513,13 +634,13 @@ pub fn curvatures_par(mesh: &Mesh, x: &[Vector3<f64>], out: &mut Curvatures) -> 
         .into_par_iter()
         .enumerate()
         .try_for_each(|(i, (k, kg, nrm, a))| {
-            let f = fit_node(x, i, ring_of(mesh, i)?)?;
+            let f = fit_with(stencil, mesh, x, i)?;
             (*k, *kg, *nrm, *a) = (f.kappa, f.kappa_g, f.normal, f.area);
             Ok::<(), Error>(())
         })?;
     let (kappa, normal) = (&out.kappa, &out.normal);
     out.lap_kappa.par_iter_mut().enumerate().try_for_each(|(i, l)| {
-        *l = lap_node(x, i, ring_of(mesh, i)?, kappa, &normal[i])?;
+        *l = lap_with(stencil, mesh, x, i, kappa, &normal[i])?;
         Ok::<(), Error>(())
     })
 }
@@ -529,10 +650,10 @@ mod tests {
     use super::*;
     use std::f64::consts::PI;
 
-    fn sphere_curv(level: usize, r: f64) -> (Mesh, Curvatures) {
+    fn sphere_curv(level: usize, r: f64, stencil: Stencil) -> (Mesh, Curvatures) {
         let m = Mesh::sphere(level, r).unwrap();
         let mut c = Curvatures::new(m.n_nodes());
-        curvatures(&m, &m.positions, &mut c).unwrap();
+        curvatures(&m, &m.positions, stencil, &mut c).unwrap();
         (m, c)
     }
 
@@ -546,57 +667,65 @@ mod tests {
     #[test]
     fn sphere_curvatures_converge() {
         let r = 1.0;
-        let mut prev = (f64::INFINITY, f64::INFINITY);
-        println!("level | max|κR−1| | rms | max|κg R²−1| | rms | max|Δsκ|R³ | rms | Σ A_i / 4πR² − 1");
-        for level in 1..=5 {
-            let (m, c) = sphere_curv(level, r);
-            let ek = max_rms(c.kappa.iter().map(|k| k * r - 1.0));
-            let eg = max_rms(c.kappa_g.iter().map(|k| k * r * r - 1.0));
-            let el = max_rms(c.lap_kappa.iter().map(|l| l * r.powi(3)));
-            let area: f64 = c.area.iter().sum();
-            let exact_area = crate::membrane::geometry::area(&m, &m.positions).unwrap();
-            println!(
-                "{level} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e}",
-                ek.0,
-                ek.1,
-                eg.0,
-                eg.1,
-                el.0,
-                el.1,
-                area / (4.0 * PI * r * r) - 1.0
-            );
-            assert!((area / exact_area - 1.0).abs() < 1e-12, "mixed areas sum to the mesh area");
-            for i in 0..m.n_nodes() {
-                assert!((c.normal[i] - m.positions[i] / r).norm() < 1e-2 / (1 << level) as f64);
+        for stencil in [Stencil::OneRing, Stencil::TwoRing] {
+            let mut prev = (f64::INFINITY, f64::INFINITY);
+            println!("{stencil:?}: level | max|κR−1| | rms | max|κg R²−1| | rms | max|Δsκ|R³ | rms | Σ A_i / 4πR² − 1");
+            for level in 1..=5 {
+                let (m, c) = sphere_curv(level, r, stencil);
+                let ek = max_rms(c.kappa.iter().map(|k| k * r - 1.0));
+                let eg = max_rms(c.kappa_g.iter().map(|k| k * r * r - 1.0));
+                let el = max_rms(c.lap_kappa.iter().map(|l| l * r.powi(3)));
+                let area: f64 = c.area.iter().sum();
+                let exact_area = crate::membrane::geometry::area(&m, &m.positions).unwrap();
+                println!(
+                    "{level} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e}",
+                    ek.0,
+                    ek.1,
+                    eg.0,
+                    eg.1,
+                    el.0,
+                    el.1,
+                    area / (4.0 * PI * r * r) - 1.0
+                );
+                assert!((area / exact_area - 1.0).abs() < 1e-12, "mixed areas sum to the mesh area");
+                for i in 0..m.n_nodes() {
+                    assert!((c.normal[i] - m.positions[i] / r).norm() < 1e-2 / (1 << level) as f64);
+                }
+                if level >= 3 {
+                    assert!(ek.0 < prev.0 && eg.0 < prev.1, "level {level}: {ek:?} {eg:?} vs {prev:?}");
+                }
+                prev = (ek.0, eg.0);
             }
-            if level >= 3 {
-                assert!(ek.0 < prev.0 && eg.0 < prev.1, "level {level}: {ek:?} {eg:?} vs {prev:?}");
-            }
-            prev = (ek.0, eg.0);
+            assert!(prev.0 < 1e-3 && prev.1 < 2e-3, "{prev:?}");
         }
-        assert!(prev.0 < 1e-3 && prev.1 < 2e-3, "{prev:?}");
     }
 
     #[test]
     fn sphere_force_vanishes_without_spontaneous_curvature() {
         let eb = 1.0;
-        let b = Bending::new(eb, 0.0).unwrap();
-        for r in [1.0, 2.0] {
-            let mut prev = (f64::INFINITY, f64::INFINITY);
-            println!("R = {r}: level | max |f_i|/A_i / (Eb/R³) | rms");
-            for level in 3..=5 {
-                let m = Mesh::sphere(level, r).unwrap();
-                let mut c = Curvatures::new(m.n_nodes());
-                let mut f = vec![Vector3::new(1.0, 1.0, 1.0); m.n_nodes()];
-                b.forces(&m, &m.positions, &mut c, &mut f).unwrap();
-                let scale = eb / r.powi(3);
-                let e = max_rms((0..m.n_nodes()).map(|i| f[i].norm() / c.area[i] / scale));
-                let e5 = max_rms(
-                    (0..m.n_nodes()).filter(|&i| m.ring(i).len() == 6).map(|i| f[i].norm() / c.area[i] / scale),
-                );
-                println!("{level} | {:.3e} | {:.3e} | valence-6 nodes only: {:.3e} | {:.3e}", e.0, e.1, e5.0, e5.1);
-                assert!(e.0 < prev.0 && e.1 < prev.1, "level {level}: {e:?} vs {prev:?}");
-                prev = e;
+        for stencil in [Stencil::OneRing, Stencil::TwoRing] {
+            let b = Bending::new(eb, 0.0).unwrap().with_stencil(stencil);
+            for r in [1.0, 2.0] {
+                let mut prev = (f64::INFINITY, f64::INFINITY);
+                println!("{stencil:?} R = {r}: level | max |f_i|/A_i / (Eb/R³) | rms");
+                for level in 3..=5 {
+                    let m = Mesh::sphere(level, r).unwrap();
+                    let mut c = Curvatures::new(m.n_nodes());
+                    let mut f = vec![Vector3::new(1.0, 1.0, 1.0); m.n_nodes()];
+                    b.forces(&m, &m.positions, &mut c, &mut f).unwrap();
+                    let scale = eb / r.powi(3);
+                    let e = max_rms((0..m.n_nodes()).map(|i| f[i].norm() / c.area[i] / scale));
+                    let e5 = max_rms(
+                        (0..m.n_nodes()).filter(|&i| m.ring(i).len() == 6).map(|i| f[i].norm() / c.area[i] / scale),
+                    );
+                    println!("{level} | {:.3e} | {:.3e} | valence-6 nodes only: {:.3e} | {:.3e}", e.0, e.1, e5.0, e5.1);
+                    assert!(e.0 < prev.0 && e.1 < prev.1, "level {level}: {e:?} vs {prev:?}");
+                    if stencil == Stencil::TwoRing {
+                        // converges in the max norm at about second order (measured 2.2, 2.0)
+                        assert!(e.0 < prev.0 / 3.0 && e.1 < prev.1 / 3.0, "level {level}: {e:?} vs {prev:?}");
+                    }
+                    prev = e;
+                }
             }
         }
     }
@@ -604,28 +733,33 @@ mod tests {
     #[test]
     fn sphere_spontaneous_curvature_load() {
         let (eb, k0) = (0.015, -2.09);
-        let b = Bending::new(eb, k0).unwrap();
-        let exact = 4.0 * k0 * (1.0 - k0); // f_n / Eb, R = 1: −25.8324
-        assert!((exact + 25.8324).abs() < 1e-4);
-        println!("level | mean f_n/(Eb/a³) | max |dev|/|exact| | |Σf|/Σ|f| | E/Eb (exact 239.970)");
-        for level in 3..=5 {
-            let m = Mesh::sphere(level, 1.0).unwrap();
-            let mut c = Curvatures::new(m.n_nodes());
-            let mut f = vec![Vector3::zeros(); m.n_nodes()];
-            b.forces(&m, &m.positions, &mut c, &mut f).unwrap();
-            let fnorm: Vec<f64> = (0..m.n_nodes()).map(|i| f[i].dot(&c.normal[i]) / c.area[i] / eb).collect();
-            let mean = fnorm.iter().sum::<f64>() / fnorm.len() as f64;
-            let dev = fnorm.iter().map(|v| (v - exact).abs()).fold(0.0, f64::max) / exact.abs();
-            let net: Vector3<f64> = f.iter().sum();
-            let tot: f64 = f.iter().map(|v| v.norm()).sum();
-            let e = b.energy(&m, &m.positions, &mut c).unwrap() / eb;
-            println!("{level} | {mean:.5} | {dev:.3e} | {:.3e} | {e:.4}", net.norm() / tot);
-            assert!(net.norm() < 1e-12 * tot, "net force {net:?}");
-            // tangential part is zero: f ∥ fitted normal by construction
-            if level == 4 {
-                assert!((mean / exact - 1.0).abs() < 0.02, "mean {mean}");
-                assert!(dev < 0.02, "max deviation {dev}");
-                assert!((e / 239.970 - 1.0).abs() < 0.02, "energy {e}");
+        for stencil in [Stencil::OneRing, Stencil::TwoRing] {
+            let b = Bending::new(eb, k0).unwrap().with_stencil(stencil);
+            let exact = 4.0 * k0 * (1.0 - k0); // f_n / Eb, R = 1: −25.8324
+            assert!((exact + 25.8324).abs() < 1e-4);
+            println!("{stencil:?}: level | mean f_n/(Eb/a³) | max |dev|/|exact| | |Σf|/Σ|f| | E/Eb (exact 239.970)");
+            for level in 3..=5 {
+                let m = Mesh::sphere(level, 1.0).unwrap();
+                let mut c = Curvatures::new(m.n_nodes());
+                let mut f = vec![Vector3::zeros(); m.n_nodes()];
+                b.forces(&m, &m.positions, &mut c, &mut f).unwrap();
+                let fnorm: Vec<f64> = (0..m.n_nodes()).map(|i| f[i].dot(&c.normal[i]) / c.area[i] / eb).collect();
+                let mean = fnorm.iter().sum::<f64>() / fnorm.len() as f64;
+                let dev = fnorm.iter().map(|v| (v - exact).abs()).fold(0.0, f64::max) / exact.abs();
+                let net: Vector3<f64> = f.iter().sum();
+                let tot: f64 = f.iter().map(|v| v.norm()).sum();
+                let e = b.energy(&m, &m.positions, &mut c).unwrap() / eb;
+                println!("{level} | {mean:.5} | {dev:.3e} | {:.3e} | {e:.4}", net.norm() / tot);
+                assert!(net.norm() < 1e-12 * tot, "net force {net:?}");
+                // tangential part is zero: f ∥ fitted normal by construction
+                if stencil == Stencil::TwoRing {
+                    assert!(dev < [1e-2, 3e-4, 1e-4][level - 3], "level {level}: max deviation {dev}");
+                }
+                if level == 4 {
+                    assert!((mean / exact - 1.0).abs() < 0.02, "mean {mean}");
+                    assert!(dev < 0.02, "max deviation {dev}");
+                    assert!((e / 239.970 - 1.0).abs() < 0.02, "energy {e}");
+                }
             }
         }
     }
@@ -674,7 +808,7 @@ mod tests {
         let m = Mesh::ellipsoid(4, [1.3, 1.0, 0.7]).unwrap();
         let n = m.n_nodes();
         let mut c = Curvatures::new(n);
-        curvatures(&m, &m.positions, &mut c).unwrap();
+        curvatures(&m, &m.positions, Stencil::OneRing, &mut c).unwrap();
         let gb: f64 = (0..n).map(|i| c.kappa_g[i] * c.area[i]).sum();
         println!("ellipsoid level 4: Σ κg A / 4π = {:.6}", gb / (4.0 * PI));
         assert!((gb / (4.0 * PI) - 1.0).abs() < 1e-2);

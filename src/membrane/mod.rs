@@ -39,14 +39,16 @@
 //!   tensions, serial and deterministic parallel versions.
 //! * [`geometry`] — area, enclosed volume, volume centroid, node normals and areas, tension and
 //!   mesh-quality statistics.
-//! * [`bending`] — Helfrich bending: κ, κg and Δsκ by paraboloid fitting of the one-ring (as in
-//!   the study), nodal forces `2 Eb (Δsκ + 2(κ − κ0)(κ² − κg + κ0κ)) A_i n_i` (outward n, κ = +1/R
+//! * [`bending`] — Helfrich bending: κ, κg and Δsκ by least-squares fits on the two-ring
+//!   (quartic; default) or the one-ring (paraboloid, as in the study), nodal forces `2 Eb (Δsκ + 2(κ − κ0)(κ² − κg + κ0κ)) A_i n_i` (outward n, κ = +1/R
 //!   on a sphere, A_i the mixed Voronoi area) and the energy `2 Eb Σ (κ_i − κ0)² A_i`.
+//! * [`fit`] — two-ring patches, monomials and the small Householder least-squares solver.
 //! * [`shapes`] — the biconcave (Evans–Fung) test shape and its exact κ, κg, Δsκ.
 //! * [`volume`] — the optional minimal-norm volume correction (reported whenever used).
 
 pub mod bending;
 pub mod elastic;
+pub mod fit;
 pub mod geometry;
 pub mod juelicher;
 pub mod law;
@@ -54,7 +56,7 @@ pub mod mesh;
 pub mod shapes;
 pub mod volume;
 
-pub use bending::{Bending, Curvatures, Kappa0};
+pub use bending::{Bending, Curvatures, Kappa0, Stencil};
 pub use elastic::{Elastic, TriangleState};
 pub use law::{MembraneLaw, NeoHookean, Skalak, SurfaceLaw};
 pub use mesh::Mesh;

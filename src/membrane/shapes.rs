@@ -232,7 +232,7 @@ pub fn spheroid_curvature(a: f64, c: f64, theta: f64) -> AxisymCurvature {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::membrane::bending::{curvatures, Curvatures};
+    use crate::membrane::bending::{curvatures, Curvatures, Stencil};
     use std::f64::consts::PI;
 
     #[test]
@@ -305,58 +305,73 @@ mod tests {
         assert!(biconcave(3, 0.0).is_err());
     }
 
+    /// Max and RMS of the Δsκ error over all nodes, relative to `scale`.
+    fn stats_lap(c: &Curvatures, ex: &[AxisymCurvature], scale: f64) -> (f64, f64) {
+        let d: Vec<f64> = (0..c.len()).map(|i| (c.lap_kappa[i] - ex[i].lap_kappa) / scale).collect();
+        let max = d.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        (max, (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt())
+    }
+
     #[test]
     fn biconcave_curvature_errors() {
         let a = 1.0;
-        println!("biconcave a = 1: errors of the paraboloid fit vs exact, relative to max|exact|");
-        println!("level | set | κ max | κ rms | κg max | κg rms | Δsκ max | Δsκ rms");
-        let mut prev = (f64::INFINITY, f64::INFINITY);
-        for level in 3..=5 {
-            let m = biconcave(level, a).unwrap();
-            let n = m.n_nodes();
-            let mut c = Curvatures::new(n);
-            curvatures(&m, &m.positions, &mut c).unwrap();
-            let ex: Vec<AxisymCurvature> = m.positions.iter().map(|x| biconcave_curvature_at(a, x).0).collect();
-            let scale = |f: fn(&AxisymCurvature) -> f64| ex.iter().map(|e| f(e).abs()).fold(0.0, f64::max);
-            let (sk, sg, sl) = (scale(|e| e.kappa), scale(|e| e.kappa_g), scale(|e| e.lap_kappa));
-            let mut rms_all = (0.0, 0.0);
-            for (name, rim_ok) in [("all", true), ("ρ≤0.9", false)] {
-                let idx: Vec<usize> = (0..n)
-                    .filter(|&i| rim_ok || (m.positions[i].x.powi(2) + m.positions[i].y.powi(2)).sqrt() <= 0.9 * a)
-                    .collect();
-                let stats = |d: &dyn Fn(usize) -> f64| {
-                    let max = idx.iter().map(|&i| d(i).abs()).fold(0.0, f64::max);
-                    let rms = (idx.iter().map(|&i| d(i).powi(2)).sum::<f64>() / idx.len() as f64).sqrt();
-                    (max, rms)
-                };
-                let ek = stats(&|i| (c.kappa[i] - ex[i].kappa) / sk);
-                let eg = stats(&|i| (c.kappa_g[i] - ex[i].kappa_g) / sg);
-                let el = stats(&|i| (c.lap_kappa[i] - ex[i].lap_kappa) / sl);
-                println!(
-                    "{level} | {name} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e}",
-                    ek.0, ek.1, eg.0, eg.1, el.0, el.1
-                );
-                if rim_ok {
-                    rms_all = (ek.1, eg.1);
+        for stencil in [Stencil::OneRing, Stencil::TwoRing] {
+            println!("biconcave a = 1: errors of the {stencil:?} fit vs exact, relative to max|exact|");
+            println!("level | set | κ max | κ rms | κg max | κg rms | Δsκ max | Δsκ rms");
+            let mut prev = (f64::INFINITY, f64::INFINITY);
+            for level in 3..=5 {
+                let m = biconcave(level, a).unwrap();
+                let n = m.n_nodes();
+                let mut c = Curvatures::new(n);
+                curvatures(&m, &m.positions, stencil, &mut c).unwrap();
+                let ex: Vec<AxisymCurvature> = m.positions.iter().map(|x| biconcave_curvature_at(a, x).0).collect();
+                let scale = |f: fn(&AxisymCurvature) -> f64| ex.iter().map(|e| f(e).abs()).fold(0.0, f64::max);
+                let (sk, sg, sl) = (scale(|e| e.kappa), scale(|e| e.kappa_g), scale(|e| e.lap_kappa));
+                let mut rms_all = (0.0, 0.0);
+                for (name, rim_ok) in [("all", true), ("ρ≤0.9", false)] {
+                    let idx: Vec<usize> = (0..n)
+                        .filter(|&i| rim_ok || (m.positions[i].x.powi(2) + m.positions[i].y.powi(2)).sqrt() <= 0.9 * a)
+                        .collect();
+                    let stats = |d: &dyn Fn(usize) -> f64| {
+                        let max = idx.iter().map(|&i| d(i).abs()).fold(0.0, f64::max);
+                        let rms = (idx.iter().map(|&i| d(i).powi(2)).sum::<f64>() / idx.len() as f64).sqrt();
+                        (max, rms)
+                    };
+                    let ek = stats(&|i| (c.kappa[i] - ex[i].kappa) / sk);
+                    let eg = stats(&|i| (c.kappa_g[i] - ex[i].kappa_g) / sg);
+                    let el = stats(&|i| (c.lap_kappa[i] - ex[i].lap_kappa) / sl);
+                    println!(
+                        "{level} | {name} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e}",
+                        ek.0, ek.1, eg.0, eg.1, el.0, el.1
+                    );
+                    if rim_ok {
+                        rms_all = (ek.1, eg.1);
+                    }
                 }
+                println!("      scales: max|κ| = {sk:.4}, max|κg| = {sg:.4}, max|Δsκ| = {sl:.4}");
+                let worst = (0..n)
+                    .max_by(|&i, &j| {
+                        let (di, dj) =
+                            ((c.lap_kappa[i] - ex[i].lap_kappa).abs(), (c.lap_kappa[j] - ex[j].lap_kappa).abs());
+                        di.total_cmp(&dj)
+                    })
+                    .unwrap_or(0);
+                println!(
+                    "      worst Δsκ node: θ = {:.3}, valence {}, fitted {:.3}, exact {:.3}",
+                    biconcave_theta(a, &m.positions[worst]),
+                    m.ring(worst).len(),
+                    c.lap_kappa[worst],
+                    ex[worst].lap_kappa
+                );
+                assert!(rms_all.0 < prev.0 && rms_all.1 < prev.1, "level {level}: {rms_all:?} vs {prev:?}");
+                if stencil == Stencil::TwoRing && level == 5 {
+                    let lap = stats_lap(&c, &ex, sl);
+                    // Δsκ converges with the two-ring stencil (measured max 0.43 / 0.17 / 0.049)
+                    assert!(lap.0 < 0.1 && lap.1 < 0.03, "level 5 Δsκ {lap:?}");
+                }
+                prev = rms_all;
             }
-            println!("      scales: max|κ| = {sk:.4}, max|κg| = {sg:.4}, max|Δsκ| = {sl:.4}");
-            let worst = (0..n)
-                .max_by(|&i, &j| {
-                    let (di, dj) = ((c.lap_kappa[i] - ex[i].lap_kappa).abs(), (c.lap_kappa[j] - ex[j].lap_kappa).abs());
-                    di.total_cmp(&dj)
-                })
-                .unwrap_or(0);
-            println!(
-                "      worst Δsκ node: θ = {:.3}, valence {}, fitted {:.3}, exact {:.3}",
-                biconcave_theta(a, &m.positions[worst]),
-                m.ring(worst).len(),
-                c.lap_kappa[worst],
-                ex[worst].lap_kappa
-            );
-            assert!(rms_all.0 < prev.0 && rms_all.1 < prev.1, "level {level}: {rms_all:?} vs {prev:?}");
-            prev = rms_all;
+            assert!(prev.0 < 0.03 && prev.1 < 0.03, "level 5 rms {prev:?}");
         }
-        assert!(prev.0 < 0.03 && prev.1 < 0.03, "level 5 rms {prev:?}");
     }
 }
