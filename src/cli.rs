@@ -78,6 +78,15 @@ enum Command {
     },
     /// Benchmark membrane force evaluations (not a test).
     BenchMembrane(MembraneBench),
+    /// Print scalar series of an MCAP log as a table (no names: list the series).
+    Series {
+        mcap: PathBuf,
+        /// Series names, e.g. capsule/0/speed solver/dt.
+        names: Vec<String>,
+        /// Print every n-th sample.
+        #[arg(long, default_value_t = 1)]
+        every: usize,
+    },
 }
 
 #[derive(Args)]
@@ -145,6 +154,23 @@ fn dispatch(cli: Cli) -> Result<()> {
                 c.validate()?;
             }
             run(&c, save, spawn, connect, mcap, plain)
+        }
+        Command::Series { mcap, names, every } => {
+            let log = capsule_view::analysis::replay::read(&mcap)?;
+            if names.is_empty() {
+                for (name, series) in &log.series {
+                    out!("{name}  ({} samples)", series.v.len());
+                }
+                return Ok(());
+            }
+            let cols: Vec<_> = names.iter().map(|n| log.get(n)).collect::<std::result::Result<_, _>>()?;
+            out!("t\t{}", names.join("\t"));
+            let n = cols.iter().map(|c| c.v.len()).min().unwrap_or(0);
+            for i in (0..n).step_by(every.max(1)) {
+                let row: Vec<String> = cols.iter().map(|c| format!("{:.6e}", c.v[i])).collect();
+                out!("{:.6}\t{}", cols[0].t[i], row.join("\t"));
+            }
+            Ok(())
         }
         Command::BenchMembrane(m) => {
             out!("force evaluations per second (1 thread / rayon):");
@@ -245,7 +271,17 @@ fn run(
         ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
     ]);
     let mcap_sink = McapSink::create(&mcap_path, metadata)?;
-    let mut rec = Recorders { rerun, mcap: Some(mcap_sink), memory: None, speed_range: case.output.speed_range };
+    let mut rerun = rerun;
+    if let Some(r) = rerun.as_mut() {
+        r.sigma2_range = case.sigma2_range();
+    }
+    let mut rec = Recorders {
+        rerun,
+        mcap: Some(mcap_sink),
+        memory: None,
+        capsule_memory: None,
+        speed_range: case.output.speed_range,
+    };
     let case_text = format!(
         "# {}\n\n{}\n\nRe = {}, {} cells across W = 3a (h = {:.4} a), {} fluid cells.",
         case.name, case.description, case.physics.re, resolved.n_across, resolved.h, resolved.cells

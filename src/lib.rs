@@ -42,7 +42,9 @@
 
 pub mod analysis;
 pub mod bench;
+pub mod capsule;
 pub mod case;
+pub mod coupling;
 pub mod diagnostics;
 pub mod error;
 pub mod fluid;

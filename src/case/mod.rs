@@ -26,6 +26,45 @@ pub struct Case {
     #[serde(default)]
     pub output: Output,
     pub stop: Stop,
+    /// One capsule released at the start (optional; none = fluid only).
+    pub capsule: Option<CapsuleSpec>,
+}
+
+/// Membrane law of a capsule.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LawKind {
+    #[default]
+    NeoHookean,
+    Skalak,
+}
+
+/// A capsule: an initially spherical, stress-free membrane of radius a.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CapsuleSpec {
+    /// Capillary number on the shear modulus, Ca = μ U0 a / Gs (shear box: μ γ̇ a / Gs). The
+    /// shear-flow literature's Ca_E = μ γ̇ a / Es with Es = 3 Gs is ca / 3.
+    pub ca: f64,
+    #[serde(default)]
+    pub law: LawKind,
+    /// Skalak area-dilatation parameter C (law = "skalak" only).
+    pub skalak_c: Option<f64>,
+    /// Reduced bending modulus Eb/(Gs a²); 0 = no bending. The study: 0.015.
+    #[serde(default)]
+    pub bending: f64,
+    /// Spontaneous curvature κ0 in 1/a (κ = +1/a on the sphere). The study: −2.09.
+    #[serde(default)]
+    pub kappa0: f64,
+    /// Icosphere level of the membrane mesh: 2..=5 = 162, 642, 2562, 10242 nodes.
+    #[serde(default = "default_mesh_level")]
+    pub mesh_level: usize,
+    /// Centre of the sphere at release, in a.
+    pub position: [f64; 3],
+}
+
+fn default_mesh_level() -> usize {
+    3
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -79,6 +118,15 @@ pub struct Numerics {
     pub visc_tol: f64,
     pub max_cycles: u32,
     pub initial: Initial,
+    /// Explicit membrane limits [c_el, c_b]: Δt ≤ c_el·Ca·h_min and Δt ≤ c_b·Ca·h_min³/Eb*
+    /// (h_min the shortest membrane edge).
+    pub membrane_cfl: [f64; 2],
+    /// Node speed (U0) above which a capsule run is declared unstable.
+    pub max_node_speed: f64,
+    /// Relative volume drift |V − V0|/V0 above which a capsule run is declared unstable.
+    pub max_volume_drift: f64,
+    /// Stop the run when a node's kernel crosses a wall (else it is counted and logged).
+    pub stop_on_wall_contact: bool,
 }
 
 impl Default for Numerics {
@@ -93,6 +141,10 @@ impl Default for Numerics {
             visc_tol: 1e-6,
             max_cycles: 50,
             initial: Initial::Developed,
+            membrane_cfl: [0.5, 0.5],
+            max_node_speed: 20.0,
+            max_volume_drift: 0.05,
+            stop_on_wall_contact: false,
         }
     }
 }
@@ -108,12 +160,23 @@ pub struct Output {
     pub speed_range: [f64; 2],
     /// Log the duct walls.
     pub walls: bool,
+    /// Capsule meshes every this much simulated time (0 = never).
+    pub mesh_interval: f64,
+    /// Colour range of σ2 on the meshes, in Gs (default [0, 4 Ca]).
+    pub sigma2_range: Option<[f64; 2]>,
 }
 
 impl Default for Output {
     fn default() -> Self {
         // the duct centreline speed is 2.096 U0: [0, 2.2] keeps one fixed scale for all scenes
-        Output { scalars_every: 1, slice_interval: 0.5, speed_range: [0.0, 2.2], walls: true }
+        Output {
+            scalars_every: 1,
+            slice_interval: 0.5,
+            speed_range: [0.0, 2.2],
+            walls: true,
+            mesh_interval: 0.25,
+            sigma2_range: None,
+        }
     }
 }
 
@@ -136,6 +199,74 @@ fn default_max_steps() -> u64 {
 }
 fn default_max_speed() -> f64 {
     50.0
+}
+
+impl CapsuleSpec {
+    fn validate(&self, case: &Case) -> Result<()> {
+        range("capsule.ca", self.ca, 0.0, false, 100.0, "0 < ca ≤ 100 (μU0a/Gs)")?;
+        match (self.law, self.skalak_c) {
+            (LawKind::Skalak, None) => {
+                return Err(Error::case("capsule.skalak_c", "missing", "required for law = \"skalak\": C > 0"))
+            }
+            (LawKind::Skalak, Some(c)) => range("capsule.skalak_c", c, 0.0, false, 1e4, "0 < C ≤ 1e4")?,
+            (LawKind::NeoHookean, Some(c)) => {
+                return Err(Error::case("capsule.skalak_c", c, "only for law = \"skalak\""));
+            }
+            _ => {}
+        }
+        range("capsule.bending", self.bending, 0.0, true, 10.0, "0 ≤ bending ≤ 10 (Eb/(Gs a²))")?;
+        range("capsule.kappa0", self.kappa0, -100.0, true, 100.0, "−100 ≤ kappa0 ≤ 100 (1/a)")?;
+        if !(2..=5).contains(&self.mesh_level) {
+            return Err(Error::case("capsule.mesh_level", self.mesh_level, "2..=5 (162, 642, 2562, 10242 nodes)"));
+        }
+        for (k, v) in self.position.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(Error::case(&format!("capsule.position[{k}]"), v, "finite (a)"));
+            }
+        }
+        // the whole sphere plus the kernel's 2 cells must lie in the fluid
+        let geo = case.geometry();
+        let clear = 1.0 + 2.0 * geo.h;
+        let inside = |p: [f64; 3]| {
+            let i = ((p[0] - geo.origin[0]) / geo.h).floor() as i32;
+            let j = ((p[1] - geo.origin[1]) / geo.h).floor() as i32;
+            let k = (p[2] - geo.origin[2]) / geo.h;
+            geo.has_cell(i, j) && k > 0.0 && k < geo.nz as f64
+        };
+        let p = self.position;
+        let probes = [
+            [clear, 0.0, 0.0],
+            [-clear, 0.0, 0.0],
+            [0.0, clear, 0.0],
+            [0.0, -clear, 0.0],
+            [0.0, 0.0, clear],
+            [0.0, 0.0, -clear],
+        ];
+        if !probes.iter().all(|d| inside([p[0] + d[0], p[1] + d[1], p[2] + d[2]])) {
+            return Err(Error::case(
+                "capsule.position",
+                format!("{p:?}"),
+                format!("a centre whose sphere of radius 1 + 2h = {clear:.3} a lies inside the fluid"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The mechanical parameters for the solver.
+    pub fn params(&self) -> Result<crate::capsule::CapsuleParams> {
+        use crate::membrane::{MembraneLaw, NeoHookean, Skalak};
+        let law = match self.law {
+            LawKind::NeoHookean => MembraneLaw::NeoHookean(NeoHookean::new(1.0)?),
+            LawKind::Skalak => MembraneLaw::Skalak(Skalak::new(1.0, self.skalak_c.unwrap_or(1.0))?),
+        };
+        Ok(crate::capsule::CapsuleParams {
+            ca: self.ca,
+            law,
+            eb: self.bending,
+            kappa0: self.kappa0,
+            level: self.mesh_level,
+        })
+    }
 }
 
 /// Parameters derived from a valid case.
@@ -233,6 +364,14 @@ impl Case {
         if !(1..=1000).contains(&n.max_cycles) {
             return Err(Error::case("numerics.max_cycles", n.max_cycles, "1 ≤ max_cycles ≤ 1000"));
         }
+        let [ce, cb] = n.membrane_cfl;
+        range("numerics.membrane_cfl[0]", ce, 0.0, false, 10.0, "0 < c_el ≤ 10")?;
+        range("numerics.membrane_cfl[1]", cb, 0.0, false, 10.0, "0 < c_b ≤ 10")?;
+        range("numerics.max_node_speed", n.max_node_speed, 0.0, false, 1e6, "0 < max_node_speed ≤ 1e6 (U0)")?;
+        range("numerics.max_volume_drift", n.max_volume_drift, 0.0, false, 1.0, "0 < max_volume_drift ≤ 1")?;
+        if let Some(c) = &self.capsule {
+            c.validate(self)?;
+        }
         let o = &self.output;
         if o.scalars_every == 0 {
             return Err(Error::case("output.scalars_every", 0, "≥ 1 (steps)"));
@@ -244,6 +383,14 @@ impl Case {
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
             return Err(Error::case("output.speed_range", format!("[{lo}, {hi}]"), "[lo, hi] with 0 ≤ lo < hi (U0)"));
         }
+        if !(o.mesh_interval.is_finite() && o.mesh_interval >= 0.0) {
+            return Err(Error::case("output.mesh_interval", o.mesh_interval, "≥ 0 (a/U0; 0 = no meshes)"));
+        }
+        if let Some([lo, hi]) = o.sigma2_range {
+            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                return Err(Error::case("output.sigma2_range", format!("[{lo}, {hi}]"), "[lo, hi] with lo < hi (Gs)"));
+            }
+        }
         let s = &self.stop;
         range("stop.t_end", s.t_end, 0.0, false, 1e6, "0 < t_end ≤ 1e6 (a/U0)")?;
         if s.max_steps == 0 {
@@ -254,6 +401,11 @@ impl Case {
         }
         range("stop.max_speed", s.max_speed, 1.0, true, 1e6, "1 ≤ max_speed ≤ 1e6 (U0)")?;
         Ok(())
+    }
+
+    /// Colour range of σ2: the case's, or [0, 4 Ca] (σ2 scales with the viscous stress μU0 = Ca Gs/a).
+    pub fn sigma2_range(&self) -> [f64; 2] {
+        self.output.sigma2_range.unwrap_or([0.0, 4.0 * self.capsule.as_ref().map_or(0.25, |c| c.ca)])
     }
 
     /// Cells across the duct.

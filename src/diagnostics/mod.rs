@@ -26,6 +26,8 @@ pub struct FluidScalars {
     pub viscous_cycles: f64,
     /// Largest final relative residual of the three viscous solves.
     pub viscous_residual: f64,
+    /// Which limit set Δt ([`crate::sim::DtLimit::code`]); filled in by the time loop.
+    pub dt_limit: f64,
     /// Driving pressure gradient of the periodic duct (0 for the corner), in μU0/a².
     pub drive_gradient: f64,
 }
@@ -50,6 +52,7 @@ pub fn fluid_scalars(f: &Fluid) -> FluidScalars {
         kinetic_energy: ke,
         rate_of_change: f.rate_of_change(),
         dt: st.dt,
+        dt_limit: 0.0,
         pressure_cycles: st.pressure.cycles as f64,
         pressure_residual: st.pressure.residual,
         viscous_cycles: st.visc.iter().map(|s| s.cycles as f64).sum(),

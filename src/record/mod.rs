@@ -7,6 +7,7 @@ pub mod mcap_sink;
 pub mod paths;
 pub mod rerun_sink;
 
+use crate::capsule::CapsuleScalars;
 use crate::diagnostics::FluidScalars;
 use crate::error::Result;
 use crate::fluid::grid::Geometry;
@@ -19,6 +20,28 @@ pub trait Observer {
     fn wants_slices(&self) -> bool;
     fn scalars(&mut self, step: u64, t: f64, s: &FluidScalars) -> Result<()>;
     fn slice(&mut self, step: u64, t: f64, width: usize, height: usize, data: &[f32]) -> Result<()>;
+    /// Whether any sink takes membrane meshes (none are assembled otherwise).
+    fn wants_meshes(&self) -> bool {
+        false
+    }
+    /// Per-capsule scalars and the membrane solver series ([`paths::MEMBRANE_SOLVER_SERIES`]).
+    fn capsules(&mut self, _step: u64, _t: f64, _s: &[CapsuleScalars], _membrane: [f64; 3]) -> Result<()> {
+        Ok(())
+    }
+    /// One capsule's membrane mesh.
+    fn mesh(&mut self, _step: u64, _t: f64, _frame: &MeshFrame<'_>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// One capsule's membrane at one output time.
+pub struct MeshFrame<'a> {
+    pub id: usize,
+    pub triangles: &'a [[usize; 3]],
+    pub positions: &'a [nalgebra::Vector3<f64>],
+    /// Per-vertex σ2 (Gs).
+    pub sigma2: &'a [f32],
+    pub centroid: [f64; 3],
 }
 
 /// The set of sinks of one run.
@@ -27,6 +50,8 @@ pub struct Recorders {
     pub mcap: Option<McapSink>,
     /// Scalars kept in memory (tests, summaries).
     pub memory: Option<Vec<(u64, f64, FluidScalars)>>,
+    /// Capsule scalars kept in memory (tests, summaries).
+    pub capsule_memory: Option<Vec<(u64, f64, Vec<CapsuleScalars>)>>,
     pub speed_range: [f64; 2],
 }
 
@@ -79,6 +104,37 @@ impl Observer for Recorders {
     fn slice(&mut self, step: u64, t: f64, width: usize, height: usize, data: &[f32]) -> Result<()> {
         if let Some(r) = self.rerun.as_mut() {
             r.slice(step, t, width, height, data, self.speed_range)?;
+        }
+        Ok(())
+    }
+
+    fn wants_meshes(&self) -> bool {
+        self.rerun.is_some()
+    }
+
+    fn capsules(&mut self, step: u64, t: f64, s: &[CapsuleScalars], membrane: [f64; 3]) -> Result<()> {
+        if let Some(m) = self.mcap.as_mut() {
+            for ((name, _, _), v) in paths::MEMBRANE_SOLVER_SERIES.iter().zip(membrane.iter()) {
+                m.write(name, step, t, *v)?;
+            }
+            for c in s {
+                for ((suffix, _, _), v) in paths::CAPSULE_SERIES.iter().zip(paths::capsule_values(c).iter()) {
+                    m.write(&paths::capsule_series(c.id, suffix), step, t, *v)?;
+                }
+            }
+        }
+        if let Some(r) = self.rerun.as_mut() {
+            r.capsules(step, t, s, membrane)?;
+        }
+        if let Some(mem) = self.capsule_memory.as_mut() {
+            mem.push((step, t, s.to_vec()));
+        }
+        Ok(())
+    }
+
+    fn mesh(&mut self, step: u64, t: f64, frame: &MeshFrame<'_>) -> Result<()> {
+        if let Some(r) = self.rerun.as_mut() {
+            r.mesh(step, t, frame)?;
         }
         Ok(())
     }

@@ -14,7 +14,7 @@ pub const TIMELINE_STEP: &str = "step";
 pub const TIMELINE_SIM: &str = "sim_time";
 
 /// Scalar series: (name, unit, meaning).
-pub const FLUID_SERIES: [(&str, &str, &str); 12] = [
+pub const FLUID_SERIES: [(&str, &str, &str); 13] = [
     ("fluid/flow_rate_in", "U0 a^2", "flux through the inlet plane (duct: section y = 0)"),
     ("fluid/flow_rate_out", "U0 a^2", "flux through the outlet plane (duct: mid-length section)"),
     ("fluid/max_speed", "U0", "largest speed at cell centres"),
@@ -23,6 +23,7 @@ pub const FLUID_SERIES: [(&str, &str, &str); 12] = [
     ("fluid/rate_of_change", "U0^2/a", "max |u^(n+1) - u^n| / dt"),
     ("fluid/drive_gradient", "mu U0/a^2", "driving pressure gradient -dp/dy (periodic duct)"),
     ("solver/dt", "a/U0", "time step"),
+    ("solver/dt_limit", "1", "limit that set dt: 0 CFL, 1 dt_max, 2 growth, 3 output landing, 4 elastic, 5 bending"),
     ("solver/pressure_cycles", "1", "multigrid V-cycles of the pressure solve"),
     ("solver/pressure_residual", "U0/a", "final max residual of the pressure solve (= max |div u|)"),
     ("solver/viscous_cycles", "1", "V-cycles of the three viscous solves, summed"),
@@ -30,7 +31,7 @@ pub const FLUID_SERIES: [(&str, &str, &str); 12] = [
 ];
 
 /// The values of [`FLUID_SERIES`], in the same order.
-pub fn fluid_values(s: &FluidScalars) -> [f64; 12] {
+pub fn fluid_values(s: &FluidScalars) -> [f64; 13] {
     [
         s.flow_rate_in,
         s.flow_rate_out,
@@ -40,9 +41,81 @@ pub fn fluid_values(s: &FluidScalars) -> [f64; 12] {
         s.rate_of_change,
         s.drive_gradient,
         s.dt,
+        s.dt_limit,
         s.pressure_cycles,
         s.pressure_residual,
         s.viscous_cycles,
         s.viscous_residual,
     ]
 }
+
+/// Membrane time-step series, logged when the case has capsules: (name, unit, meaning).
+pub const MEMBRANE_SOLVER_SERIES: [(&str, &str, &str); 3] = [
+    ("solver/dt_elastic", "a/U0", "explicit elastic limit c_el Ca h_min (smallest over capsules)"),
+    (
+        "solver/dt_bending",
+        "a/U0",
+        "explicit bending limit c_b Ca h_min^3 / Eb* (smallest over capsules; 0 = no bending)",
+    ),
+    ("solver/near_wall_nodes", "1", "nodes whose kernel crosses a wall (all capsules)"),
+];
+
+/// Per-capsule series `capsule/<id>/<suffix>`: (suffix, unit, meaning).
+pub const CAPSULE_SERIES: [(&str, &str, &str); 15] = [
+    ("centroid_x", "a", "volume centroid x"),
+    ("centroid_y", "a", "volume centroid y"),
+    ("centroid_z", "a", "volume centroid z"),
+    ("velocity_x", "U0", "mean node velocity x"),
+    ("velocity_y", "U0", "mean node velocity y"),
+    ("velocity_z", "U0", "mean node velocity z"),
+    ("speed", "U0", "|mean node velocity|"),
+    ("area", "a^2", "membrane area"),
+    ("volume", "a^3", "enclosed volume"),
+    ("volume_drift", "1", "(V - V0)/V0, uncorrected"),
+    ("sigma2_max", "Gs", "largest principal tension, max over triangles"),
+    ("sigma2_mean", "Gs", "largest principal tension, area-weighted mean"),
+    ("taylor_d", "1", "Taylor deformation (L - B)/(L + B) in the y-z (shear) plane"),
+    ("axis_long", "a", "longest semi-axis of the equivalent ellipsoid"),
+    ("near_wall", "1", "nodes whose kernel crosses a wall"),
+];
+
+/// Series name of a capsule quantity.
+pub fn capsule_series(id: usize, suffix: &str) -> String {
+    format!("capsule/{id}/{suffix}")
+}
+
+/// The values of [`CAPSULE_SERIES`], in the same order.
+pub fn capsule_values(s: &crate::capsule::CapsuleScalars) -> [f64; 15] {
+    [
+        s.centroid[0],
+        s.centroid[1],
+        s.centroid[2],
+        s.velocity[0],
+        s.velocity[1],
+        s.velocity[2],
+        s.speed,
+        s.area,
+        s.volume,
+        s.volume_drift,
+        s.sigma2_max,
+        s.sigma2_mean,
+        s.taylor_d,
+        s.axes[0],
+        s.near_wall as f64,
+    ]
+}
+
+/// Rerun entity of a capsule's membrane mesh.
+pub fn capsule_mesh(id: usize) -> String {
+    format!("world/capsules/{id}/mesh")
+}
+/// Rerun entity of a capsule's current centroid (a labelled point).
+pub fn capsule_centroid(id: usize) -> String {
+    format!("world/capsules/{id}/centroid")
+}
+/// Rerun entity of a capsule's centroid track (a line strip of the recent path).
+pub fn capsule_track(id: usize) -> String {
+    format!("world/capsules/{id}/track")
+}
+/// Rerun text entity describing the σ2 colour scale.
+pub const MESH_LEGEND: &str = "world/capsules/legend";

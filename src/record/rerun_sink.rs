@@ -25,6 +25,36 @@ pub struct RerunSink {
     rec: RecordingStream,
     live: bool,
     bytes: Vec<u8>,
+    /// Colour range of σ2 (Gs), fixed for the run.
+    pub sigma2_range: [f64; 2],
+    capsules_seen: Vec<usize>,
+    topology_logged: Vec<usize>,
+    tracks: std::collections::BTreeMap<usize, Vec<[f32; 3]>>,
+}
+
+/// Points of the centroid track logged with each mesh frame (a trailing window, so that the
+/// file grows linearly with the number of frames).
+const TRACK_POINTS: usize = 400;
+
+/// Viridis colour map at `x ∈ [0, 1]` (piecewise linear through 9 samples of the matplotlib
+/// table).
+pub fn viridis(x: f64) -> rerun::Color {
+    const T: [[f64; 3]; 9] = [
+        [68.0, 1.0, 84.0],
+        [71.0, 44.0, 122.0],
+        [59.0, 81.0, 139.0],
+        [44.0, 113.0, 142.0],
+        [33.0, 144.0, 141.0],
+        [39.0, 173.0, 129.0],
+        [92.0, 200.0, 99.0],
+        [170.0, 220.0, 50.0],
+        [253.0, 231.0, 37.0],
+    ];
+    let s = x.clamp(0.0, 1.0) * 8.0;
+    let i = (s.floor() as usize).min(7);
+    let f = s - i as f64;
+    let c = |k: usize| (T[i][k] + f * (T[i + 1][k] - T[i][k])).round() as u8;
+    rerun::Color::from_rgb(c(0), c(1), c(2))
 }
 
 fn rr<E: std::fmt::Display>(e: E) -> Error {
@@ -69,6 +99,18 @@ pub fn blueprint() -> rerun::blueprint::Blueprint {
 }
 
 impl RerunSink {
+    fn with_stream(rec: RecordingStream, live: bool) -> RerunSink {
+        RerunSink {
+            rec,
+            live,
+            bytes: Vec::new(),
+            sigma2_range: [0.0, 1.0],
+            capsules_seen: Vec::new(),
+            topology_logged: Vec::new(),
+            tracks: Default::default(),
+        }
+    }
+
     /// Open the sink. `spawn` fails at once when no `rerun` viewer executable is found; an
     /// unreachable `connect` address only shows when flushing (reported by [`RerunSink::finish`]).
     pub fn open(target: &Target, recording_id: &str) -> Result<RerunSink> {
@@ -83,7 +125,7 @@ impl RerunSink {
             }
         };
         rec.set_log_time_enabled(false);
-        Ok(RerunSink { rec, live, bytes: Vec::new() })
+        Ok(RerunSink::with_stream(rec, live))
     }
 
     /// In-memory sink for tests: returns the sink and its storage.
@@ -91,7 +133,7 @@ impl RerunSink {
         let (rec, storage) =
             RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).memory().map_err(rr)?;
         rec.set_log_time_enabled(false);
-        Ok((RerunSink { rec, live: false, bytes: Vec::new() }, storage))
+        Ok((RerunSink::with_stream(rec, false), storage))
     }
 
     fn time(&self, step: u64, t: f64) {
@@ -163,6 +205,94 @@ impl RerunSink {
         .with_colormap(Colormap::Viridis)
         .with_depth_range([range[0], range[1]]);
         self.rec.log(paths::SLICE_SPEED, &img).map_err(rr)
+    }
+
+    /// Per-capsule series (names registered with their meaning on first use).
+    pub fn capsules(
+        &mut self,
+        step: u64,
+        t: f64,
+        s: &[crate::capsule::CapsuleScalars],
+        membrane: [f64; 3],
+    ) -> Result<()> {
+        self.time(step, t);
+        for ((name, _, _), v) in paths::MEMBRANE_SOLVER_SERIES.iter().zip(membrane) {
+            self.rec.log(*name, &rerun::Scalars::single(v)).map_err(rr)?;
+        }
+        for c in s {
+            for ((suffix, _, _), v) in paths::CAPSULE_SERIES.iter().zip(paths::capsule_values(c)) {
+                self.rec.log(paths::capsule_series(c.id, suffix), &rerun::Scalars::single(v)).map_err(rr)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Static styling of the capsule series and the σ2 legend (once, before the first frame).
+    fn begin_capsule(&mut self, id: usize) -> Result<()> {
+        if self.capsules_seen.contains(&id) {
+            return Ok(());
+        }
+        self.capsules_seen.push(id);
+        for (suffix, unit, what) in paths::CAPSULE_SERIES {
+            let name = paths::capsule_series(id, suffix);
+            self.rec
+                .log_static(name.as_str(), &rerun::SeriesLines::new().with_names([format!("{name} [{unit}]: {what}")]))
+                .map_err(rr)?;
+        }
+        if self.capsules_seen.len() == 1 {
+            for (name, unit, what) in paths::MEMBRANE_SOLVER_SERIES {
+                self.rec
+                    .log_static(name, &rerun::SeriesLines::new().with_names([format!("{name} [{unit}]: {what}")]))
+                    .map_err(rr)?;
+            }
+            let [lo, hi] = self.sigma2_range;
+            let legend = format!(
+                "Membranes coloured by the larger principal tension σ2 (Gs), per vertex the area-weighted mean \
+                 of its triangles. Colour map: viridis, fixed range [{lo:.3}, {hi:.3}] Gs for the whole run \
+                 (dark = {lo:.3} or below, yellow = {hi:.3} or above). White points: current centroids, \
+                 labelled with the capsule number; lines: the centroid track."
+            );
+            self.rec.log_static(paths::MESH_LEGEND, &rerun::TextDocument::new(legend)).map_err(rr)?;
+        }
+        Ok(())
+    }
+
+    /// One membrane frame: topology once (static), then vertex positions and σ2 colours; the
+    /// centroid as a labelled point and the recent track (bounded length).
+    pub fn mesh(&mut self, step: u64, t: f64, f: &super::MeshFrame<'_>) -> Result<()> {
+        self.begin_capsule(f.id)?;
+        let path = paths::capsule_mesh(f.id);
+        if !self.topology_logged.contains(&f.id) {
+            self.topology_logged.push(f.id);
+            let tri: Vec<[u32; 3]> = f.triangles.iter().map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect();
+            self.rec.log_static(path.as_str(), &Mesh3D::update_fields().with_triangle_indices(tri)).map_err(rr)?;
+        }
+        self.time(step, t);
+        let pos: Vec<[f32; 3]> = f.positions.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+        let [lo, hi] = self.sigma2_range;
+        let colors: Vec<rerun::Color> =
+            f.sigma2.iter().map(|&s| viridis(((s as f64 - lo) / (hi - lo)).clamp(0.0, 1.0))).collect();
+        self.rec
+            .log(path.as_str(), &Mesh3D::update_fields().with_vertex_positions(pos).with_vertex_colors(colors))
+            .map_err(rr)?;
+        let c = [f.centroid[0] as f32, f.centroid[1] as f32, f.centroid[2] as f32];
+        self.rec
+            .log(
+                paths::capsule_centroid(f.id),
+                &rerun::Points3D::new([c])
+                    .with_radii([0.05])
+                    .with_labels([format!("{}", f.id)])
+                    .with_colors([rerun::Color::from_rgb(255, 255, 255)]),
+            )
+            .map_err(rr)?;
+        let track = self.tracks.entry(f.id).or_default();
+        track.push(c);
+        if track.len() > TRACK_POINTS {
+            track.remove(0);
+        }
+        self.rec
+            .log(paths::capsule_track(f.id), &rerun::LineStrips3D::new([track.clone()]).with_radii([0.015]))
+            .map_err(rr)
     }
 
     /// Flush and close. For a live viewer that cannot be reached this returns an error that

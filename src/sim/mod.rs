@@ -1,16 +1,33 @@
 //! The time loop and nothing else: clock, Δt policy, stepping, observers, stop rules.
 //!
-//! Each step: choose Δt (advective CFL `Δt = cfl·h / max_cells(|u| + |v| + |w|)`, `dt_max`, growth ≤ 20 % per step for the variable
-//! BDF2, shortened to land exactly on the next slice time and on `t_end`) → advance the
-//! fluid → check stability → hand scalars and slices to the observers when due → test the
+//! Each step: choose Δt (advective CFL `Δt = cfl·h / max_cells(|u| + |v| + |w|)`, `dt_max`,
+//! the explicit membrane limits of [`crate::capsule`], growth ≤ 20 % per step for the variable
+//! BDF2, shortened to land exactly on the next slice time and on `t_end`) → [`Simulation::step`]
+//! → check stability → hand scalars, meshes and slices to the observers when due → test the
 //! stop rules (end time, step budget, steady state).
+//!
+//! # The stages of one step (DESIGN.md "The time step")
+//!
+//! ```text
+//! 1. interpolate   U^n = Σ w(X^n) u^n            node velocities, stencils cached at X^n
+//! 2. forces        F^n = F_el(X^n) + F_bend(X^n) (+ triangle checks)
+//! 3. spread        f = Σ F^n δ(x − X^n) / Ca     into Fluid::force (same stencils)
+//! 4. fluid         u^n → u^{n+1}                 SBDF2 + projection, f held over the step
+//! 5. move          X^{n+1} = X^n + Δt AB2(U^n, U^{n−1}); stencils rebuilt; wall count
+//! 6. check         node speeds, volume drift, wall contact
+//! ```
+//!
+//! Forces are explicit (evaluated at X^n and held over the step), so the membrane limits bound
+//! Δt. The σ2 reported with an output step is that of step 2 (positions X^n), the shape that of
+//! X^{n+1}.
 
+use crate::capsule::{Capsule, CapsuleScalars, Limits};
 use crate::case::{Case, GeometryKind, Initial};
 use crate::diagnostics::{self, slice_size};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Status;
 use crate::fluid::{slot_position, Fluid, FluidConfig};
-use crate::record::Observer;
+use crate::record::{MeshFrame, Observer};
 use crate::scene::{profile::DuctProfile, W};
 use std::time::Instant;
 
@@ -50,6 +67,22 @@ pub enum DtLimit {
     DtMax,
     Growth,
     Output,
+    Elastic,
+    Bending,
+}
+
+impl DtLimit {
+    /// Numeric code for the scalar logs (solver/dt_limit).
+    pub fn code(self) -> f64 {
+        match self {
+            DtLimit::Cfl => 0.0,
+            DtLimit::DtMax => 1.0,
+            DtLimit::Growth => 2.0,
+            DtLimit::Output => 3.0,
+            DtLimit::Elastic => 4.0,
+            DtLimit::Bending => 5.0,
+        }
+    }
 }
 
 /// A case being run: the fluid state plus the clock.
@@ -61,6 +94,14 @@ pub struct Simulation {
     pub dt_limit: DtLimit,
     dt_limit_prev: DtLimit,
     dt_prev: Option<f64>,
+    pub capsules: Vec<Capsule>,
+    /// Last membrane limits (Δt_elastic, Δt_bending), ∞ without capsules.
+    pub dt_membrane: (f64, f64),
+    limits: Limits,
+    /// Largest number of near-wall nodes seen in one step.
+    pub max_near_wall: usize,
+    next_mesh: f64,
+    sigma_buf: Vec<f32>,
 }
 
 impl Simulation {
@@ -96,7 +137,12 @@ impl Simulation {
             }),
         }
         let (w, h) = slice_size(&fluid.geo);
-        Ok(Simulation {
+        let mut capsules = Vec::new();
+        if let Some(c) = &case.capsule {
+            let p = c.position;
+            capsules.push(Capsule::sphere(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid)?);
+        }
+        let mut sim = Simulation {
             case: case.clone(),
             fluid,
             next_slice: 0.0,
@@ -104,7 +150,101 @@ impl Simulation {
             dt_limit: DtLimit::Cfl,
             dt_limit_prev: DtLimit::Cfl,
             dt_prev: None,
+            capsules,
+            dt_membrane: (f64::INFINITY, f64::INFINITY),
+            limits: Limits { max_node_speed: n.max_node_speed, max_volume_drift: n.max_volume_drift },
+            max_near_wall: 0,
+            next_mesh: 0.0,
+            sigma_buf: Vec::new(),
+        };
+        // forces, velocities and membrane limits of the initial state, for the first output
+        sim.interpolate()?;
+        sim.forces()?;
+        sim.dt_membrane = sim.membrane_limits();
+        Ok(sim)
+    }
+
+    /// Smallest explicit membrane limits (Δt_elastic, Δt_bending) over the capsules.
+    fn membrane_limits(&self) -> (f64, f64) {
+        let c = self.case.numerics.membrane_cfl;
+        self.capsules.iter().fold((f64::INFINITY, f64::INFINITY), |(el, be), cap| {
+            // a mesh whose edges cannot be measured fails the checks of the next step instead
+            let (e, b) = cap.dt_limits(c[0], c[1]).unwrap_or((f64::INFINITY, f64::INFINITY));
+            (el.min(e), be.min(b))
         })
+    }
+
+    /// Stage 1: node velocities from the fluid at the cached stencils.
+    fn interpolate(&mut self) -> Result<()> {
+        let f = &self.fluid;
+        self.capsules.iter_mut().try_for_each(|c| c.interpolate(f))
+    }
+
+    /// Stage 2: membrane forces at the current node positions.
+    fn forces(&mut self) -> Result<()> {
+        let f = &self.fluid;
+        self.capsules.iter_mut().try_for_each(|c| c.compute_forces(f))
+    }
+
+    /// Stage 3: the force density of every capsule, in capsule order, into `Fluid::force`.
+    fn spread(&mut self) -> Result<()> {
+        if self.capsules.is_empty() {
+            return Ok(());
+        }
+        for a in self.fluid.force.iter_mut() {
+            a.iter_mut().for_each(|v| *v = 0.0);
+        }
+        let force = &mut self.fluid.force;
+        self.capsules.iter().try_for_each(|c| c.spread(force))
+    }
+
+    /// Stage 5: move the nodes and rebuild the stencils; returns the near-wall node count.
+    fn move_capsules(&mut self, dt: f64) -> Result<usize> {
+        let f = &self.fluid;
+        let mut near = 0;
+        for c in self.capsules.iter_mut() {
+            near += c.advance(dt, f)?;
+        }
+        Ok(near)
+    }
+
+    /// Stage 6: capsule health and wall contact.
+    fn check_capsules(&self) -> Result<()> {
+        for c in &self.capsules {
+            c.check(&self.fluid, &self.limits)?;
+            if self.case.numerics.stop_on_wall_contact && c.near_wall > 0 {
+                let node = c.stencils.near_wall.iter().position(|b| *b).unwrap_or(0);
+                return Err(Error::Unstable {
+                    step: self.fluid.steps,
+                    time: self.fluid.time,
+                    message: format!(
+                        "capsule {}: {} nodes (first: node {node}) closer than 2 cells to a wall — the kernel crosses the wall (numerics.stop_on_wall_contact = true)",
+                        c.id, c.near_wall
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// One time step of fluid and capsules, as the ordered stages of the module docs.
+    pub fn step(&mut self, dt: f64) -> Result<()> {
+        self.interpolate()?;
+        self.forces()?;
+        self.spread()?;
+        let fluid = &mut self.fluid;
+        // step on a rayon worker: its parallel loops then use the worker's own deque, and the
+        // fluid step allocates nothing (tests/no_alloc.rs)
+        rayon::scope(|_| fluid.step(dt));
+        self.dt_prev = Some(dt);
+        let near = self.move_capsules(dt)?;
+        self.max_near_wall = self.max_near_wall.max(near);
+        self.check_capsules()
+    }
+
+    /// Scalars of every capsule.
+    pub fn capsule_scalars(&self) -> Result<Vec<CapsuleScalars>> {
+        self.capsules.iter().map(|c| c.scalars()).collect()
     }
 
     /// Next step size and the limit that set it.
@@ -117,6 +257,16 @@ impl Simulation {
         if dt > n.dt_max {
             dt = n.dt_max;
             self.dt_limit = DtLimit::DtMax;
+        }
+        let (el, be) = self.membrane_limits();
+        self.dt_membrane = (el, be);
+        if el < dt {
+            dt = el;
+            self.dt_limit = DtLimit::Elastic;
+        }
+        if be < dt {
+            dt = be;
+            self.dt_limit = DtLimit::Bending;
         }
         if let Some(p) = self.dt_prev {
             // variable-step BDF2 is zero-stable for ratios below 1 + √2: grow by at most 20 %
@@ -171,8 +321,8 @@ impl Simulation {
                             step: f.steps,
                             time: f.time,
                             message: format!(
-                                "velocity component {name} = {v:.4e} at face (i={}, j={}, k={k}), position ({:.3}, {:.3}, {:.3}) a, exceeds the limit stop.max_speed = {limit} U0 (or is not finite); last dt = {:.3e}",
-                                col.i, col.j, x[0], x[1], x[2], f.last.dt
+                                "velocity component {name} = {v:.4e} at face (i={}, j={}, k={k}), position ({:.3}, {:.3}, {:.3}) a, exceeds the limit stop.max_speed = {limit} U0 (or is not finite); last dt = {:.3e}{}",
+                                col.i, col.j, x[0], x[1], x[2], f.last.dt, self.nearest_node(x)
                             ),
                         });
                     }
@@ -180,6 +330,24 @@ impl Simulation {
             }
         }
         Err(Error::Unstable { step: f.steps, time: f.time, message: "non-finite velocity".into() })
+    }
+
+    /// "; nearest membrane node: capsule c node i at d a" for a failure at `x` (empty without
+    /// capsules).
+    fn nearest_node(&self, x: [f64; 3]) -> String {
+        let p = nalgebra::Vector3::new(x[0], x[1], x[2]);
+        let best = self
+            .capsules
+            .iter()
+            .flat_map(|c| c.x.iter().enumerate().map(move |(i, q)| (c.id, i, (q - p).norm())))
+            .min_by(|a, b| a.2.total_cmp(&b.2));
+        match best {
+            Some((c, i, d)) => format!(
+                "; nearest membrane node: capsule {c} node {i} at {d:.3} a (Δt limits: elastic {:.3e}, bending {:.3e})",
+                self.dt_membrane.0, self.dt_membrane.1
+            ),
+            None => String::new(),
+        }
     }
 
     /// Run to the stop rule, handing outputs to `obs` and progress to `progress`.
@@ -192,27 +360,33 @@ impl Simulation {
         if slices {
             self.emit_slice(obs)?;
         }
+        let meshes = obs.wants_meshes() && self.case.output.mesh_interval > 0.0 && !self.capsules.is_empty();
+        if meshes {
+            self.emit_meshes(obs)?;
+        }
+        self.emit_capsule_scalars(obs)?;
         let stop = loop {
             let dt = self.next_dt(t_end);
-            // step on a rayon worker: its parallel loops then use the worker's own deque, and
-            // the step allocates nothing (tests/no_alloc.rs)
-            let fluid = &mut self.fluid;
-            rayon::scope(|_| fluid.step(dt));
-            self.dt_prev = Some(dt);
+            self.step(dt)?;
             self.check_stability()?;
             let f = &self.fluid;
             let step = f.steps;
             let done_time = f.time >= t_end * (1.0 - 1e-12);
             let mut steady = false;
             if step.is_multiple_of(every) || done_time {
-                let s = diagnostics::fluid_scalars(f);
+                let mut s = diagnostics::fluid_scalars(f);
+                s.dt_limit = self.dt_limit.code();
                 obs.scalars(step, f.time, &s)?;
                 steady = self.case.stop.steady_tol.is_some_and(|tol| s.rate_of_change < tol);
+                self.emit_capsule_scalars(obs)?;
             } else if let Some(tol) = self.case.stop.steady_tol {
                 steady = f.rate_of_change() < tol;
             }
             if slices && self.fluid.time >= self.next_slice * (1.0 - 1e-12) {
                 self.emit_slice(obs)?;
+            }
+            if meshes && self.fluid.time >= self.next_mesh * (1.0 - 1e-12) {
+                self.emit_meshes(obs)?;
             }
             progress(&Progress {
                 step: self.fluid.steps,
@@ -242,6 +416,41 @@ impl Simulation {
             cell_updates_per_second: (cells as f64 * steps as f64) / wall.max(1e-9),
             stop,
         })
+    }
+
+    fn emit_capsule_scalars(&mut self, obs: &mut dyn Observer) -> Result<()> {
+        if self.capsules.is_empty() {
+            return Ok(());
+        }
+        let s = self.capsule_scalars()?;
+        let near: usize = self.capsules.iter().map(|c| c.near_wall).sum();
+        let (el, be) = self.dt_membrane;
+        let be = if be.is_finite() { be } else { 0.0 };
+        obs.capsules(self.fluid.steps, self.fluid.time, &s, [el, be, near as f64])
+    }
+
+    fn emit_meshes(&mut self, obs: &mut dyn Observer) -> Result<()> {
+        let (step, t) = (self.fluid.steps, self.fluid.time);
+        for c in &self.capsules {
+            c.node_sigma2(&mut self.sigma_buf);
+            let (cen, _, _) = c.moments();
+            obs.mesh(
+                step,
+                t,
+                &MeshFrame {
+                    id: c.id,
+                    triangles: c.mesh.triangles(),
+                    positions: &c.x,
+                    sigma2: &self.sigma_buf,
+                    centroid: [cen.x, cen.y, cen.z],
+                },
+            )?;
+        }
+        let iv = self.case.output.mesh_interval;
+        while self.next_mesh <= t * (1.0 + 1e-12) + 1e-12 {
+            self.next_mesh += iv;
+        }
+        Ok(())
     }
 
     fn emit_slice(&mut self, obs: &mut dyn Observer) -> Result<()> {

@@ -12,7 +12,13 @@ pub fn case(text: &str) -> Case {
 
 /// Recorders that keep scalars in memory only.
 pub fn memory_recorders() -> Recorders {
-    Recorders { rerun: None, mcap: None, memory: Some(Vec::new()), speed_range: [0.0, 2.2] }
+    Recorders {
+        rerun: None,
+        mcap: None,
+        memory: Some(Vec::new()),
+        capsule_memory: Some(Vec::new()),
+        speed_range: [0.0, 2.2],
+    }
 }
 
 /// Run a case to its stop rule with in-memory scalars.

@@ -1,0 +1,361 @@
+//! One capsule in the flow: membrane state, forces, node advection, time-step limits, health
+//! checks and shape diagnostics. No I/O.
+//!
+//! # Units (SPEC.md, REFERENCES.md "Conventions")
+//! Lengths in a, velocities in U0, time in a/U0, membrane tensions in Gs, nodal forces in Gs·a.
+//! The fluid's momentum equation carries the membrane force density as `f_b / Ca`, so nodal
+//! forces are spread with the factor `1/Ca` ([`crate::coupling`]). Bending modulus `Eb* = Eb/(Gs
+//! a²)`, spontaneous curvature κ0 in 1/a.
+//!
+//! # Node advection (second order)
+//! The nodes move with the interpolated fluid velocity `U^n = Σ w u^n` at their positions X^n,
+//! by the variable-step Adams–Bashforth 2 rule (Euler on the first step)
+//!
+//! ```text
+//! X^{n+1} = X^n + Δt [(1 + r/2) U^n − (r/2) U^{n−1}],   r = Δt / Δt_old
+//! ```
+//!
+//! # Explicit membrane time-step limits
+//! A membrane mode of wavelength h relaxes through the viscous fluid at the rate
+//! `Gs/(μ h)` (elastic) and `Eb/(μ h³)` (bending); in the units above
+//!
+//! ```text
+//! Δt_elastic = c_el · Ca · h_min,     Δt_bending = c_b · Ca · h_min³ / Eb*
+//! ```
+//!
+//! with h_min the current shortest edge; `c_el`, `c_b` are case parameters
+//! (`numerics.membrane_cfl`).
+//!
+//! # Health checks
+//! Each names the capsule and the node or triangle: non-finite position or velocity, node speed
+//! above `max_node_speed`, a degenerate triangle (smaller principal stretch below 0.05 or area
+//! below 1e-3 of its reference), a folded edge (adjacent triangle normals more than 120° apart),
+//! relative volume drift above `max_volume_drift`.
+//!
+//! # Shape diagnostics
+//! Volume second moments `M = ∫ (x − c)(x − c)ᵀ dV` (exact for the polyhedron: per tetrahedron
+//! (0, a, b, c), `∫ x xᵀ dV = det/120 (a aᵀ + b bᵀ + c cᵀ + s sᵀ)`, s = a + b + c); the
+//! equivalent ellipsoid has semi-axes `sqrt(5 μ_i / V)` for the eigenvalues μ_i of M. The Taylor
+//! deformation in the shear plane (y–z, flow along y, gradient along z) is `D = (L − B)/(L + B)`
+//! from the 2 × 2 (y, z) block of M.
+
+use crate::coupling::Stencils;
+use crate::error::{Error, Result};
+use crate::fluid::Fluid;
+use crate::membrane::{geometry, Bending, Curvatures, Elastic, MembraneLaw, Mesh, TriangleState};
+use nalgebra::{Matrix2, Matrix3, Vector3};
+
+/// Mechanical parameters of a capsule.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CapsuleParams {
+    /// Capillary number Ca = μ U0 a / Gs (or μ γ̇ a / Gs in shear).
+    pub ca: f64,
+    pub law: MembraneLaw,
+    /// Eb* = Eb/(Gs a²); 0 = no bending (nothing is computed).
+    pub eb: f64,
+    /// κ0 in 1/a.
+    pub kappa0: f64,
+    /// Icosphere level of the mesh.
+    pub level: usize,
+}
+
+/// Limits of the health checks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    pub max_node_speed: f64,
+    pub max_volume_drift: f64,
+}
+
+/// Per-capsule scalars of one output step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CapsuleScalars {
+    pub id: usize,
+    pub centroid: [f64; 3],
+    /// Mean node velocity.
+    pub velocity: [f64; 3],
+    pub speed: f64,
+    pub area: f64,
+    pub volume: f64,
+    /// (V − V0)/V0.
+    pub volume_drift: f64,
+    pub sigma2_max: f64,
+    pub sigma2_mean: f64,
+    /// Taylor deformation in the y–z (shear) plane.
+    pub taylor_d: f64,
+    /// Semi-axes of the equivalent ellipsoid, descending.
+    pub axes: [f64; 3],
+    /// Nodes whose kernel crosses a wall.
+    pub near_wall: usize,
+}
+
+/// A capsule: mesh, current positions, forces and the cached coupling stencils.
+pub struct Capsule {
+    pub id: usize,
+    pub params: CapsuleParams,
+    pub mesh: Mesh,
+    /// Current node positions.
+    pub x: Vec<Vector3<f64>>,
+    /// Interpolated node velocities at the current and the previous step.
+    pub vel: Vec<Vector3<f64>>,
+    vel_old: Vec<Vector3<f64>>,
+    dt_old: Option<f64>,
+    /// Total membrane force per node (elastic + bending), Gs·a.
+    pub force: Vec<Vector3<f64>>,
+    bend_force: Vec<Vector3<f64>>,
+    /// Per-triangle state of the last force evaluation.
+    pub triangles: Vec<TriangleState>,
+    curv: Curvatures,
+    elastic: Elastic,
+    bending: Bending,
+    pub stencils: Stencils,
+    pub volume0: f64,
+    pub near_wall: usize,
+}
+
+fn unstable(fluid: &Fluid, message: String) -> Error {
+    Error::Unstable { step: fluid.steps, time: fluid.time, message }
+}
+
+impl Capsule {
+    /// A spherical capsule of radius 1 (stress-free) centred at `center`.
+    pub fn sphere(id: usize, params: CapsuleParams, center: Vector3<f64>, fluid: &Fluid) -> Result<Capsule> {
+        let mut mesh = Mesh::sphere(params.level, 1.0)?;
+        mesh.translate(center);
+        mesh.set_reference_to_current();
+        Capsule::from_mesh(id, params, mesh, fluid)
+    }
+
+    /// A capsule on `mesh` (reference state = the mesh's reference positions, current = its
+    /// positions).
+    pub fn from_mesh(id: usize, params: CapsuleParams, mesh: Mesh, fluid: &Fluid) -> Result<Capsule> {
+        if !(params.ca.is_finite() && params.ca > 0.0) {
+            return Err(Error::case("capsule.ca", params.ca, "a finite value > 0"));
+        }
+        let elastic = Elastic::new(&mesh)?;
+        let bending = Bending::new(params.eb, params.kappa0)?;
+        let n = mesh.n_nodes();
+        let x = mesh.positions.clone();
+        let volume0 = geometry::volume(&mesh, &x)?;
+        let mut c = Capsule {
+            id,
+            params,
+            x,
+            vel: vec![Vector3::zeros(); n],
+            vel_old: vec![Vector3::zeros(); n],
+            dt_old: None,
+            force: vec![Vector3::zeros(); n],
+            bend_force: vec![Vector3::zeros(); n],
+            triangles: vec![TriangleState::default(); mesh.n_triangles()],
+            curv: Curvatures::new(n),
+            elastic,
+            bending,
+            stencils: Stencils::new(n),
+            volume0,
+            near_wall: 0,
+            mesh,
+        };
+        c.near_wall = c.stencils.update(fluid, &c.x)?;
+        Ok(c)
+    }
+
+    /// Stage: node velocities `U^n` from the fluid (stencils at the current positions).
+    pub fn interpolate(&mut self, fluid: &Fluid) -> Result<()> {
+        self.stencils.interpolate(fluid, &mut self.vel)
+    }
+
+    /// Stage: membrane forces at the current positions (elastic + bending), and the triangle
+    /// checks. Errors name the capsule and the triangle.
+    pub fn compute_forces(&mut self, fluid: &Fluid) -> Result<()> {
+        self.elastic.forces_par(&self.params.law, &self.x, &mut self.force, &mut self.triangles)?;
+        self.check_triangles(fluid)?;
+        if self.params.eb > 0.0 {
+            self.bending
+                .forces_par(&self.mesh, &self.x, &mut self.curv, &mut self.bend_force)
+                .map_err(|e| unstable(fluid, format!("capsule {}: bending failed ({e})", self.id)))?;
+            for (f, b) in self.force.iter_mut().zip(&self.bend_force) {
+                *f += b;
+            }
+        }
+        Ok(())
+    }
+
+    /// Stage: add the force density `F/Ca` to the fluid's face forces.
+    pub fn spread(&self, force: &mut [Vec<f64>; 3]) -> Result<()> {
+        self.stencils.spread(&self.force, 1.0 / self.params.ca, force)
+    }
+
+    /// Stage: move the nodes by AB2 over `dt`, then rebuild the stencils (returns the number of
+    /// nodes near a wall).
+    pub fn advance(&mut self, dt: f64, fluid: &Fluid) -> Result<usize> {
+        match self.dt_old {
+            None => {
+                for (x, u) in self.x.iter_mut().zip(&self.vel) {
+                    *x += dt * u;
+                }
+            }
+            Some(d0) => {
+                let r = dt / d0;
+                let (c1, c0) = (dt * (1.0 + 0.5 * r), -dt * 0.5 * r);
+                for ((x, u), uo) in self.x.iter_mut().zip(&self.vel).zip(&self.vel_old) {
+                    *x += c1 * u + c0 * uo;
+                }
+            }
+        }
+        self.vel_old.copy_from_slice(&self.vel);
+        self.dt_old = Some(dt);
+        if let Some(i) = self.x.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+            return Err(unstable(fluid, format!("capsule {}: node {i} has a non-finite position", self.id)));
+        }
+        self.near_wall = self.stencils.update(fluid, &self.x)?;
+        Ok(self.near_wall)
+    }
+
+    /// Explicit membrane limits (Δt_elastic, Δt_bending); bending is ∞ when Eb* = 0.
+    pub fn dt_limits(&self, c_el: f64, c_b: f64) -> Result<(f64, f64)> {
+        let hmin = geometry::edge_stats(&self.mesh, &self.x)?.min;
+        let el = c_el * self.params.ca * hmin;
+        let b = if self.params.eb > 0.0 { c_b * self.params.ca * hmin.powi(3) / self.params.eb } else { f64::INFINITY };
+        Ok((el, b))
+    }
+
+    /// Node-speed and volume checks after a move.
+    pub fn check(&self, fluid: &Fluid, limits: &Limits) -> Result<()> {
+        for (i, u) in self.vel.iter().enumerate() {
+            let s = u.norm();
+            if !s.is_finite() || s > limits.max_node_speed {
+                return Err(unstable(
+                    fluid,
+                    format!(
+                        "capsule {}: node {i} speed {s:.3e} U0 exceeds the limit {} U0 (numerics.max_node_speed)",
+                        self.id, limits.max_node_speed
+                    ),
+                ));
+            }
+        }
+        let v = geometry::volume(&self.mesh, &self.x)?;
+        let drift = (v - self.volume0) / self.volume0;
+        if !drift.is_finite() || drift.abs() > limits.max_volume_drift {
+            return Err(unstable(
+                fluid,
+                format!(
+                    "capsule {}: volume drift {:+.3e} exceeds ±{} (numerics.max_volume_drift)",
+                    self.id, drift, limits.max_volume_drift
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn check_triangles(&mut self, fluid: &Fluid) -> Result<()> {
+        let a0 = self.elastic.reference_areas();
+        for (t, s) in self.triangles.iter().enumerate() {
+            if !(s.l2 >= 0.05 && s.area >= 1e-3 * a0[t]) || !s.sigma2.is_finite() {
+                return Err(unstable(
+                    fluid,
+                    format!(
+                        "capsule {}: triangle {t} degenerate (λ1 = {:.3e}, λ2 = {:.3e}, area/A0 = {:.3e}; limits λ2 ≥ 0.05, area/A0 ≥ 1e-3)",
+                        self.id,
+                        s.l1,
+                        s.l2,
+                        s.area / a0[t]
+                    ),
+                ));
+            }
+        }
+        let tri = self.mesh.triangles();
+        let normal = |t: usize| {
+            let [a, b, c] = tri[t];
+            (self.x[b] - self.x[a]).cross(&(self.x[c] - self.x[a])).normalize()
+        };
+        for (e, pair) in self.mesh.edge_triangles().iter().enumerate() {
+            let d = normal(pair[0]).dot(&normal(pair[1]));
+            if d < -0.5 {
+                let ed = self.mesh.edges()[e];
+                return Err(unstable(
+                    fluid,
+                    format!(
+                        "capsule {}: folded edge {e} (nodes {}–{}) between triangles {} and {}: normals {:.0}° apart (limit 120°)",
+                        self.id,
+                        ed[0],
+                        ed[1],
+                        pair[0],
+                        pair[1],
+                        d.clamp(-1.0, 1.0).acos().to_degrees()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Volume centroid, volume and second-moment tensor about the centroid.
+    pub fn moments(&self) -> (Vector3<f64>, f64, Matrix3<f64>) {
+        let mut vol = 0.0;
+        let mut first = Vector3::zeros();
+        let mut second = Matrix3::zeros();
+        // about a nearby origin (the node mean) for round-off
+        let o = geometry::node_mean(&self.x);
+        for t in self.mesh.triangles() {
+            let (a, b, c) = (self.x[t[0]] - o, self.x[t[1]] - o, self.x[t[2]] - o);
+            let det = a.dot(&b.cross(&c));
+            vol += det / 6.0;
+            first += det / 24.0 * (a + b + c);
+            let s = a + b + c;
+            second += det / 120.0 * (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
+        }
+        let cen = first / vol;
+        let m = second - vol * cen * cen.transpose();
+        (cen + o, vol, m)
+    }
+
+    /// Shape and motion scalars of the current state (forces must have been computed for σ2).
+    pub fn scalars(&self) -> Result<CapsuleScalars> {
+        let (cen, vol, m) = self.moments();
+        let area = geometry::area(&self.mesh, &self.x)?;
+        let (s_mean, s_max) = geometry::sigma2_stats(&self.triangles);
+        let n = self.x.len() as f64;
+        let vel: Vector3<f64> = self.vel.iter().sum::<Vector3<f64>>() / n;
+        let mut ev: Vec<f64> = m.symmetric_eigenvalues().iter().map(|&l| (5.0 * l.max(0.0) / vol).sqrt()).collect();
+        ev.sort_by(|a, b| b.total_cmp(a));
+        let yz = Matrix2::new(m[(1, 1)], m[(1, 2)], m[(2, 1)], m[(2, 2)]);
+        let e2 = yz.symmetric_eigenvalues();
+        let (l, b) = (e2[0].max(e2[1]).max(0.0).sqrt(), e2[0].min(e2[1]).max(0.0).sqrt());
+        Ok(CapsuleScalars {
+            id: self.id,
+            centroid: [cen.x, cen.y, cen.z],
+            velocity: [vel.x, vel.y, vel.z],
+            speed: vel.norm(),
+            area,
+            volume: vol,
+            volume_drift: (vol - self.volume0) / self.volume0,
+            sigma2_max: s_max,
+            sigma2_mean: s_mean,
+            taylor_d: if l + b > 0.0 { (l - b) / (l + b) } else { 0.0 },
+            axes: [ev[0], ev[1], ev[2]],
+            near_wall: self.near_wall,
+        })
+    }
+
+    /// Per-node σ2 (area-weighted mean of the adjacent triangles), for colouring.
+    pub fn node_sigma2(&self, out: &mut Vec<f32>) {
+        out.clear();
+        out.resize(self.x.len(), 0.0);
+        let mut w = vec![0.0f64; self.x.len()];
+        let mut acc = vec![0.0f64; self.x.len()];
+        for (t, tri) in self.mesh.triangles().iter().enumerate() {
+            let s = &self.triangles[t];
+            for &i in tri {
+                acc[i] += s.area * s.sigma2;
+                w[i] += s.area;
+            }
+        }
+        for i in 0..self.x.len() {
+            out[i] = if w[i] > 0.0 { (acc[i] / w[i]) as f32 } else { 0.0 };
+        }
+    }
+
+    /// Elastic energy of the current state (diagnostics).
+    pub fn elastic_energy(&self) -> Result<f64> {
+        self.elastic.energy(&self.params.law, &self.x)
+    }
+}

@@ -1,0 +1,110 @@
+//! Capsules in flow: rest state, periodic straight duct, instability diagnosis.
+
+mod common;
+
+use capsule_view::error::Error;
+use capsule_view::sim::Simulation;
+
+fn duct_case(ca: f64, re: f64, t_end: f64, extra: &str) -> String {
+    format!(
+        r#"
+name = "capsule_test"
+[physics]
+re = {re}
+[geometry]
+kind = "duct"
+length = 8.0
+[numerics]
+cells_per_diameter = 16
+{extra}
+[output]
+slice_interval = 0.0
+[stop]
+t_end = {t_end}
+[capsule]
+ca = {ca}
+bending = 0.015
+kappa0 = -2.09
+mesh_level = 3
+position = [0.0, 2.0, 0.0]
+"#
+    )
+}
+
+/// A prestressed capsule (κ0 = −2.09 puts a uniform normal load of 25.8 Eb/a³ on the sphere) in
+/// fluid at rest: the load is balanced by a pressure jump, and the only motion is the spurious
+/// current of the discretisation. Bound: node speeds below 1e-3 of the load's velocity scale
+/// Eb·25.8/(Ca·a) (the speed an unbalanced load would drive) and a centroid drift below 1e-3 a
+/// after 100 steps.
+#[test]
+fn capsule_at_rest_stays_at_rest() {
+    let case = common::case(&duct_case(0.15, 1.0, 1.0, "initial = \"rest\""));
+    let mut sim = Simulation::from_case(&case).unwrap();
+    sim.fluid.cfg.flux_target = None;
+    sim.fluid.set_velocity(|_, _| 0.0);
+    let c0 = sim.capsule_scalars().unwrap()[0];
+    let mut max_speed = 0.0f64;
+    for _ in 0..100 {
+        sim.step(0.01).unwrap();
+        let s = sim.capsules[0].vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        max_speed = max_speed.max(s);
+    }
+    let c1 = sim.capsule_scalars().unwrap()[0];
+    let drift = (0..3).map(|k| (c1.centroid[k] - c0.centroid[k]).powi(2)).sum::<f64>().sqrt();
+    let scale = 0.015 * 25.83 / 0.15;
+    println!(
+        "rest: max node speed {max_speed:.3e} U0 ({:.3e} of the load scale {scale:.3}), centroid drift {drift:.3e} a, volume drift {:.3e}, σ2 max {:.3e}",
+        max_speed / scale,
+        c1.volume_drift,
+        c1.sigma2_max
+    );
+    assert!(max_speed < 1e-3 * scale, "spurious speed {max_speed}");
+    assert!(drift < 1e-3, "centroid drift {drift}");
+    assert!(c1.volume_drift.abs() < 1e-3);
+}
+
+/// Reduced straight-duct run (16 cells per diameter, 642-node membrane, t = 6): the capsule stays
+/// on the axis, keeps its volume, and moves faster than the mean flow but slower than the
+/// centreline (2.096 U0) — a capsule of confinement 2/3 samples the fast core of the profile.
+/// Full-size values and their grid dependence: docs/validation.md §7.
+#[test]
+fn capsule_in_straight_duct() {
+    let case = common::case(&duct_case(0.15, 1.0, 6.0, ""));
+    let (sim, summary, rec) = common::run(&case);
+    let caps = rec.capsule_memory.unwrap();
+    let (_, t_last, last) = caps.last().unwrap();
+    let s = last[0];
+    // speed over the last unit of time
+    let late: Vec<f64> = caps.iter().filter(|(_, t, _)| *t > t_last - 1.0).map(|(_, _, c)| c[0].speed).collect();
+    let spread =
+        late.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - late.iter().cloned().fold(f64::INFINITY, f64::min);
+    println!(
+        "duct Ca 0.15 Re 1: {} steps, V = {:.5} U0 (spread over the last 1 a/U0: {spread:.2e}), long axis {:.4}, σ2 max {:.4}, volume drift {:.3e}, off-axis ({:.2e}, {:.2e}), near-wall max {}",
+        summary.steps, s.speed, s.axes[0], s.sigma2_max, s.volume_drift, s.centroid[0], s.centroid[2], sim.max_near_wall
+    );
+    assert!(s.speed > 1.0 && s.speed < 2.096, "speed {}", s.speed);
+    assert!(spread < 0.01 * s.speed, "not settling: spread {spread}");
+    // the icosphere is not mirror-symmetric about x = 0 and z = 0: allow 1e-3 a (h/125)
+    assert!(s.centroid[0].abs() < 1e-3 && s.centroid[2].abs() < 1e-3, "off axis {:?}", s.centroid);
+    assert!(s.velocity[0].abs() < 1e-3 && s.velocity[2].abs() < 1e-3);
+    assert!(s.volume_drift.abs() < 0.01, "volume drift {}", s.volume_drift);
+    assert!(s.axes[0] > 1.0, "elongated along the flow");
+    assert_eq!(sim.max_near_wall, 0);
+}
+
+/// An explicit membrane step far beyond its limit blows up and is stopped with a diagnosis that
+/// names the capsule.
+#[test]
+fn membrane_instability_is_diagnosed() {
+    // Ca = 0.002 with 10× the explicit membrane limits (and a large fluid CFL)
+    let case = common::case(&duct_case(0.002, 1.0, 3.0, "membrane_cfl = [10.0, 10.0]\ncfl = 0.8\ndt_max = 1.0"));
+    let mut sim = Simulation::from_case(&case).unwrap();
+    let mut rec = common::memory_recorders();
+    let err = sim.run(&mut rec, &mut |_| {}).expect_err("must go unstable");
+    let msg = err.to_string();
+    println!("{msg}");
+    assert!(matches!(err, Error::Unstable { .. }), "{err:?}");
+    assert!(msg.contains("capsule 0"), "{msg}");
+    // the scalars up to the failure were delivered
+    assert!(!rec.capsule_memory.unwrap().is_empty());
+}
