@@ -19,8 +19,33 @@
 //! the reserved zero column. This encodes every boundary condition in one branch-free form:
 //! a stored neighbour (`selfc = 0`), a reflection for a Dirichlet condition half a cell away
 //! (`selfc = −1`: no-slip for tangential velocity, p = 0 at the outlet), and a zero-gradient
-//! condition (`selfc = +1`: walls and inlet for p, outlet for velocity). The same tables serve the
-//! operator, the smoother, the multigrid transfers and the advection stencils.
+//! condition (`selfc = +1`: walls and inlet for p, outlet for velocity, and the tangential
+//! velocity at a free-slip wall). The same tables serve the operator, the smoother, the
+//! multigrid transfers and the advection stencils.
+//!
+//! In z every column ends on the walls `z = 0` and `z = nz·h`. The normal velocity w has
+//! `Fixed` slots there (0); a cell-type variable q (p, u, v) takes its image half a cell beyond
+//! the wall from the layout's `zselfc` and wall value `zwall` (the wall's tangential velocity,
+//! 0 for p):
+//!
+//! ```text
+//! q_ghost = zselfc · q_1 + (1 − zselfc) · zwall      (u, v: 2 U_w − q_1;  p: q_1)
+//! ```
+//!
+//! Second-order no-slip closure (`quad` / `zquad`, viscous operator on the finest level):
+//! the ghost is the quadratic through the wall value and the two nearest unknowns,
+//! `q_ghost = (8/3) U_w − 2 q_1 + q_2/3`. The operator tables encode only the homogeneous part
+//! (`U_w = 0`: `wq`, `sq`, `zquad`); the part proportional to `U_w` is a known source that
+//! [`super::multigrid::add_wall_source`] moves to the right-hand side, so multigrid always
+//! works on the homogeneous operator (and its corrections have homogeneous boundary data).
+//!
+//! # Wall kinds
+//! * no-slip, stationary: every wall by default (`selfc = −1` for tangential velocity);
+//! * moving z walls: [`Geometry::z_wall_velocity`] gives the tangential velocity (u, v) of the
+//!   low (`z = 0`) and the high (`z = nz·h`) wall — the shear box's Couette walls;
+//! * free-slip (symmetry) planes at the x ends of the rows ([`Geometry::free_slip_x`]):
+//!   `u = 0` (a `Fixed` normal face), `∂v/∂x = ∂w/∂x = 0` (`selfc = +1`, no quadratic
+//!   closure). A body between two such planes sees its mirror images.
 
 use crate::error::{Error, Result};
 
@@ -47,6 +72,11 @@ pub struct Geometry {
     pub inlet: bool,
     /// Physical position of the low corner of cell (0, 0, 0).
     pub origin: [f64; 3],
+    /// Tangential velocity `[u, v]` of the low (`z = 0`) and the high (`z = nz·h`) wall
+    /// (zero: stationary walls).
+    pub z_wall_velocity: [[f64; 2]; 2],
+    /// The x ends of the rows are free-slip (symmetry) planes instead of no-slip walls.
+    pub free_slip_x: bool,
 }
 
 impl Geometry {
@@ -101,6 +131,8 @@ impl Geometry {
             periodic_y: self.periodic_y,
             inlet: self.inlet,
             origin: self.origin,
+            z_wall_velocity: self.z_wall_velocity,
+            free_slip_x: self.free_slip_x,
         })
     }
 
@@ -197,6 +229,9 @@ pub struct Layout {
     pub periodic_y: bool,
     /// z boundary coefficient for cell-type-in-z variables (−1 no-slip, +1 Neumann).
     pub zselfc: f64,
+    /// Wall value of this variable on the low and high z walls (tangential wall velocity for
+    /// u and v, 0 for p and w): the image is `zselfc · q_1 + (1 − zselfc) · zwall`.
+    pub zwall: [f64; 2],
     /// Indices of the columns with status `Unknown`.
     pub unknown: Vec<u32>,
     /// Second-order no-slip closure on the z walls (operator only).
@@ -262,7 +297,10 @@ impl Layout {
     /// whose local truncation error is O(1); the global error stays O(h²) either way, with a
     /// several times smaller constant. Coarse multigrid levels use the reflection (a
     /// symmetric operator is all a coarse correction needs). Advection and transfers always
-    /// use the reflection.
+    /// use the reflection. Free-slip planes get no closure (their ghost `+u_1` is already
+    /// second order). The tables hold the homogeneous closure; a moving z wall adds
+    /// `(8/3) U_w` (closure) or `2 U_w` (reflection) to the ghost, a source term handled by
+    /// [`super::multigrid::add_wall_source`].
     pub fn build(geo: &Geometry, var: Var, quad: bool) -> Result<Layout> {
         let ny = geo.ny() as i32;
         let nzv = if var == Var::W { geo.nz + 1 } else { geo.nz };
@@ -329,6 +367,11 @@ impl Layout {
             row_index,
             periodic_y: geo.periodic_y,
             zselfc: if var.is_velocity() { -1.0 } else { 1.0 },
+            zwall: match var {
+                Var::U => [geo.z_wall_velocity[0][0], geo.z_wall_velocity[1][0]],
+                Var::V => [geo.z_wall_velocity[0][1], geo.z_wall_velocity[1][1]],
+                Var::P | Var::W => [0.0; 2],
+            },
             unknown: Vec::new(),
             zquad: quad && var.is_velocity() && var != Var::W && geo.nz >= 2,
         };
@@ -397,8 +440,9 @@ fn boundary_selfc(geo: &Geometry, var: Var, i: i32, j: i32, di: i32, dj: i32) ->
         } else {
             1.0 // zero normal gradient at walls and inlet
         }
-    } else if outlet {
-        1.0 // zero-gradient outflow
+    } else if outlet || (di != 0 && geo.free_slip_x && var.node_dir() != Some(0)) {
+        // zero-gradient outflow; free-slip plane: zero normal gradient of the tangential velocity
+        1.0
     } else {
         let _ = inlet; // tangential velocity is zero at walls and at the inlet alike
         -1.0
@@ -417,6 +461,16 @@ impl Layout {
         } else {
             (x[self.base(n) + k], n)
         }
+    }
+    /// Image of a cell-type-in-z variable half a cell beyond z wall `side` (0 low, 1 high),
+    /// given the value `q1` of the slot next to the wall.
+    #[inline(always)]
+    pub fn z_image(&self, side: usize, q1: f64) -> f64 {
+        self.zselfc * q1 + (1.0 - self.zselfc) * self.zwall[side]
+    }
+    /// Whether either z wall of this variable has a nonzero wall value.
+    pub fn has_moving_walls(&self) -> bool {
+        self.zwall != [0.0; 2]
     }
     /// Base offset of the column at (i, j), or of the zero column when there is none.
     #[inline(always)]

@@ -35,6 +35,16 @@
 //! Walls: no slip (normal face velocity 0, tangential by reflection), ∂p/∂n = 0. Inlet: imposed
 //! normal velocity (the exact duct series, scaled so that the discrete flux is exact), zero
 //! tangential velocity, ∂p/∂n = 0. Outlet: ∂u/∂n = 0 for every component, p = 0.
+//!
+//! Moving z walls ([`Geometry::z_wall_velocity`]): w = 0 and the tangential velocity equals
+//! the wall's, `u_t = U_w`, imposed through the wall ghosts (see [`grid`]): the viscous solve
+//! adds their known part to its right-hand side ([`multigrid::add_wall_source`]) and the
+//! advection stencils read the same images; the projection and the pressure (∂p/∂n = 0) are
+//! unchanged, the walls being impermeable. Free-slip x planes ([`Geometry::free_slip_x`]):
+//! u = 0, ∂v/∂x = ∂w/∂x = 0, ∂p/∂n = 0. The shear box (`scene::shear`) combines both with
+//! periodic y: the linear Couette profile between the walls is an exact steady discrete
+//! solution (the Laplacian of a linear field is zero and the wall ghosts are exact for it,
+//! its advection vanishes, its divergence is zero).
 
 pub mod band;
 pub mod grid;
@@ -59,6 +69,8 @@ pub struct FluidConfig {
     /// Cap on V-cycles per solve.
     pub max_cycles: u32,
     /// Periodic duct: flux to hold through every cross-section (mean velocity × area).
+    /// `None`: no flux hold and no driving gradient (the shear box, whose Couette flow carries
+    /// no net flux).
     pub flux_target: Option<f64>,
 }
 
@@ -328,6 +340,10 @@ impl Fluid {
             });
         }
         ops::add_gradient(&mac(&self.mg), &self.p, -1.0, &mut self.rhs, false);
+        // moving z walls: the known part of the wall ghosts (the operator stays homogeneous)
+        let [ru, rv, _] = &mut self.rhs;
+        multigrid::add_wall_source(self.mg[1].layout(), ru);
+        multigrid::add_wall_source(self.mg[2].layout(), rv);
     }
 
     /// Stage 3: `(α − Δ) u* = b` for each component, warm-started from the extrapolated

@@ -21,6 +21,11 @@
 //! * Singular problems (pure Neumann/periodic pressure of the periodic duct): the mean is
 //!   removed from the coarsest right-hand side and from the final solution.
 //!
+//! * Moving z walls: the operator is always the homogeneous one (wall value 0 in every ghost);
+//!   the inhomogeneous part of the wall ghost is a known source that [`add_wall_source`] adds
+//!   to the finest right-hand side. Coarse levels solve for corrections, whose boundary data
+//!   are homogeneous, so nothing else changes.
+//!
 //! Stopping rule: `max|b − A x| ≤ max(rel · max|b|, abs)` on the unknown slots, at most
 //! `max_cycles` V-cycles; the solve reports cycles and the final residual.
 
@@ -296,6 +301,25 @@ impl Multigrid {
                 rbgs(&f.layout, f.h, alpha, fx, fb, 0);
             }
         }
+    }
+}
+
+/// `b += (inhomogeneous part of −Δ_h's wall ghosts)` for the moving z walls of `l`, so that
+/// the homogeneous operator `(α − Δ_h) x = b` imposes the wall values: the ghost beyond a wall
+/// with velocity `U_w` is `(8/3) U_w − 2 x_1 + x_2/3` with the second-order closure
+/// (`l.zquad`), else `2 U_w − x_1`, and its `U_w` part, times `1/h²`, moves to the right-hand
+/// side. No-op for stationary walls, p and w. Use on the finest level only.
+pub fn add_wall_source(l: &Layout, b: &mut [f64]) {
+    if l.var == Var::W || !l.var.is_velocity() || !l.has_moving_walls() {
+        return;
+    }
+    let c = if l.zquad { 8.0 / 3.0 } else { 2.0 } / (l.h * l.h);
+    let (lo, hi) = (c * l.zwall[0], c * l.zwall[1]);
+    let last = l.nzv - 1;
+    for &col in &l.unknown {
+        let o = l.base(col);
+        b[o] += lo;
+        b[o + last] += hi;
     }
 }
 
@@ -656,15 +680,52 @@ mod tests {
             periodic_y: periodic,
             inlet: false,
             origin: [0.0; 3],
+            z_wall_velocity: [[0.0; 2]; 2],
+            free_slip_x: false,
+        }
+    }
+
+    /// With the wall source, a field linear in z between the wall velocities is an exact
+    /// discrete harmonic function, for u and v, with and without the second-order closure,
+    /// next to free-slip planes too.
+    #[test]
+    fn wall_source_makes_couette_exact() {
+        let n = 8;
+        let mut g = duct(n, 8, true);
+        g.free_slip_x = true;
+        g.z_wall_velocity = [[0.3, -1.0], [-0.7, 2.0]];
+        let lz = n as f64 * g.h;
+        for var in [Var::U, Var::V] {
+            let a = if var == Var::U { 0 } else { 1 };
+            let (lo, hi) = (g.z_wall_velocity[0][a], g.z_wall_velocity[1][a]);
+            for quad in [false, true] {
+                let l = Layout::build(&g, var, quad).unwrap();
+                let mut x = vec![0.0; l.len()];
+                for c in 0..l.columns.len() as u32 {
+                    for k in 0..l.nzv {
+                        let z = (k as f64 + 0.5) * g.h;
+                        x[l.base(c) + k] = lo + (hi - lo) * z / lz;
+                    }
+                }
+                let mut b = vec![0.0; l.len()];
+                add_wall_source(&l, &mut b);
+                let mut r = vec![0.0; l.len()];
+                let res = residual(&l, g.h, 0.0, &x, &b, &mut r);
+                assert!(res < 1e-11, "{var:?} quad {quad}: residual {res:e}");
+            }
         }
     }
 
     /// The multigrid reduces the residual of a Helmholtz and of a singular Poisson problem by
-    /// a large factor per cycle.
+    /// a large factor per cycle, between no-slip and between free-slip x walls.
     #[test]
     fn converges_fast_on_each_variable() {
-        let g = duct(12, 24, true);
-        for var in [Var::P, Var::U, Var::V, Var::W] {
+        let mut free_slip = duct(12, 24, true);
+        free_slip.free_slip_x = true;
+        for (g, var) in [duct(12, 24, true), free_slip]
+            .iter()
+            .flat_map(|g| [Var::P, Var::U, Var::V, Var::W].map(|v| (g.clone(), v)))
+        {
             for alpha in [0.0, 1.0, 1e4] {
                 let singular = var == Var::P && alpha == 0.0;
                 let mut mg = Multigrid::new(&g, var, singular).unwrap();
@@ -683,8 +744,9 @@ mod tests {
                 }
                 let mut x = vec![0.0; l.len()];
                 let st = mg.solve(&mut x, &b, alpha, Tolerance { rel: 1e-10, abs: 0.0, max_cycles: 40, min_cycles: 0 });
-                assert!(st.residual <= st.target, "{var:?} α={alpha}: {st:?}");
-                assert!(st.cycles <= 14, "{var:?} α={alpha}: too many cycles {st:?}");
+                let fs = g.free_slip_x;
+                assert!(st.residual <= st.target, "{var:?} α={alpha} free-slip {fs}: {st:?}");
+                assert!(st.cycles <= 14, "{var:?} α={alpha} free-slip {fs}: too many cycles {st:?}");
             }
         }
     }

@@ -6,6 +6,9 @@
 //!   van Leer-limited reconstruction `q_f = q_U + (q_U − q_UU)(q_D − q_U)/(q_D − q_UU)` when the
 //!   two slopes agree, else `q_U` (second order where smooth, no new extrema, stable at any Re).
 //!   Where the second upwind point is a boundary image the scheme falls back to first order.
+//!   The z-wall images are those of the layouts (`q_ghost = 2 U_w − q_1` for the tangential
+//!   velocity at a moving wall, see [`super::grid`]); the transport velocity through a wall is
+//!   its normal velocity, 0, so the images only feed the limiter of the next face inward.
 //! * Divergence at cell centres: `(u_{i+1} − u_i + v_{j+1} − v_j + w_{k+1} − w_k)/h`.
 //! * Gradient at faces: `(p_hi − p_lo)/h`; on the outflow plane `p = 0`, so
 //!   `∂p/∂x = −2 p_lo / h` there.
@@ -74,9 +77,11 @@ fn zline(l: &Layout, x: &[f64], base: usize, k: usize) -> [Option<f64>; 5] {
     let get = |kk: i64| -> Option<f64> {
         if kk >= 0 && kk < n {
             Some(x[base + kk as usize])
-        } else if l.var != Var::W && (kk == -1 || kk == n) {
-            // image across the wall half a cell away
-            Some(l.zselfc * x[base + if kk < 0 { 0 } else { (n - 1) as usize }])
+        } else if l.var != Var::W && kk == -1 {
+            // image across the wall half a cell away (2 U_w − q_1 for a moving wall)
+            Some(l.z_image(0, x[base]))
+        } else if l.var != Var::W && kk == n {
+            Some(l.z_image(1, x[base + (n - 1) as usize]))
         } else {
             None
         }

@@ -11,9 +11,15 @@
 //!   edge is the line `x = W/2, y = −W/2`. The mid-plane of both arms is `z = 0`. The arm lengths
 //!   are measured from the corner region, as in the study's code (its release distance Dc is
 //!   measured from the corner entrance `y = −W/2`).
+//! * `shear` — the shear box ([`shear`]): periodic in y, walls at `z = ∓Lz/2` moving at
+//!   `v = ∓U_w`, free-slip planes at `x = ∓Lx/2`, centred at the origin; undisturbed flow
+//!   `v = γ̇ z`, `γ̇ = 2 U_w/Lz`, no flux hold.
 
 pub mod profile;
+pub mod shear;
 pub mod walls;
+
+pub use shear::{shear_geometry, shear_wall_speed};
 
 use crate::fluid::grid::{Geometry, Row};
 
@@ -31,6 +37,8 @@ pub fn duct_geometry(n: usize, len: f64) -> Geometry {
         periodic_y: true,
         inlet: false,
         origin: [-W / 2.0, 0.0, -W / 2.0],
+        z_wall_velocity: [[0.0; 2]; 2],
+        free_slip_x: false,
     }
 }
 
@@ -41,5 +49,14 @@ pub fn corner_geometry(n: usize, l_in: f64, l_out: f64) -> Geometry {
     let n_out = (l_out / h).round() as i32;
     let mut rows = vec![Row { x0: 0, x1: n as i32, outlet: false }; n_in];
     rows.extend(std::iter::repeat_n(Row { x0: 0, x1: n as i32 + n_out, outlet: true }, n));
-    Geometry { h, nz: n, rows, periodic_y: false, inlet: true, origin: [-W / 2.0, -W / 2.0 - l_in, -W / 2.0] }
+    Geometry {
+        h,
+        nz: n,
+        rows,
+        periodic_y: false,
+        inlet: true,
+        origin: [-W / 2.0, -W / 2.0 - l_in, -W / 2.0],
+        z_wall_velocity: [[0.0; 2]; 2],
+        free_slip_x: false,
+    }
 }

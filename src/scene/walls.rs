@@ -6,8 +6,9 @@ use crate::fluid::grid::Geometry;
 /// guaranteed; meshes are rendered double-sided).
 pub type Quad = [[f64; 3]; 4];
 
-/// All wall rectangles of `geo`: side walls in x and y, and the two z walls, with runs of equal
-/// rows merged. Inflow, outflow and periodic ends are open.
+/// All wall rectangles of `geo`: side walls in x and y, and the two z walls (moving or not),
+/// with runs of equal rows merged. Inflow, outflow and periodic ends are open, and so are
+/// free-slip x planes (symmetry planes, not walls).
 pub fn wall_quads(geo: &Geometry) -> Vec<Quad> {
     let h = geo.h;
     let [ox, oy, oz] = geo.origin;
@@ -28,8 +29,10 @@ pub fn wall_quads(geo: &Geometry) -> Vec<Quad> {
     for &(a, b) in &runs {
         let r = geo.rows[a];
         // x walls
-        q.push([[x(r.x0), y(a), z0], [x(r.x0), y(b), z0], [x(r.x0), y(b), z1], [x(r.x0), y(a), z1]]);
-        if !r.outlet {
+        if !geo.free_slip_x {
+            q.push([[x(r.x0), y(a), z0], [x(r.x0), y(b), z0], [x(r.x0), y(b), z1], [x(r.x0), y(a), z1]]);
+        }
+        if !r.outlet && !geo.free_slip_x {
             q.push([[x(r.x1), y(a), z0], [x(r.x1), y(b), z0], [x(r.x1), y(b), z1], [x(r.x1), y(a), z1]]);
         }
         // z walls
