@@ -56,6 +56,8 @@ pub fn bench_case(n_across: usize, re: f64) -> Case {
             length: None,
             inlet_length: Some(15.0),
             outlet_length: Some(30.0),
+            gap: None,
+            width: None,
         },
         numerics: Numerics {
             cells_per_diameter: (n_across * 2 / 3) as u32,

@@ -105,6 +105,9 @@ struct Overrides {
     /// Override numerics.cells_per_diameter (4, 8, 16, 32, 64, 128).
     #[arg(long)]
     cells_per_diameter: Option<u32>,
+    /// Override capsule.mesh_level (2..=5: 162, 642, 2562, 10242 nodes).
+    #[arg(long)]
+    mesh_level: Option<usize>,
 }
 
 /// Entry point; returns the process exit code.
@@ -125,7 +128,7 @@ pub fn main() -> i32 {
 
 fn load(path: &Path, over: &Overrides) -> Result<Case> {
     let case = Case::load(path)?;
-    Ok(case.with_cells_per_diameter(over.cells_per_diameter)?)
+    Ok(case.with_cells_per_diameter(over.cells_per_diameter)?.with_mesh_level(over.mesh_level)?)
 }
 
 fn dispatch(cli: Cli) -> Result<()> {
@@ -139,6 +142,23 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             out!("  geometry              {:?}, Re = {}", c.geometry.kind, c.physics.re);
             out!("{r}");
+            if let Some(cap) = &c.capsule {
+                let nodes = 10 * 4usize.pow(cap.mesh_level as u32) + 2;
+                // icosphere edge ≈ 1.1 × (4π/(2·nodes))^½ for the unit sphere
+                let edge = 1.1 * (4.0 * std::f64::consts::PI / (2.0 * nodes as f64)).sqrt();
+                let he = edge.max(r.h);
+                let [ce, cb] = c.numerics.membrane_cfl;
+                out!(
+                    "  capsule               Ca = {} (on Gs), {:?}, Eb/(Gs a²) = {}, κ0 = {} /a, mesh level {} ({nodes} nodes, edge ≈ {edge:.3} a = {:.2} h), centre {:?}",
+                    cap.ca, cap.law, cap.bending, cap.kappa0, cap.mesh_level, edge / r.h, cap.position
+                );
+                let bend = if cap.bending > 0.0 {
+                    format!("{:.3e}", cb * cap.ca * he.powi(3) / cap.bending)
+                } else {
+                    "none".into()
+                };
+                out!("  membrane dt limits    elastic {:.3e}, bending {bend} a/U0 (at rest shape)", ce * cap.ca * he);
+            }
             out!(
                 "  stop                  t_end = {} a/U0, max_steps = {}, steady_tol = {:?}",
                 c.stop.t_end,
@@ -337,6 +357,23 @@ fn run(
     out!("  simulated time        {:.4} a/U0", summary.sim_time);
     out!("  wall time             {:.2} s", summary.wall_seconds);
     out!("  cell updates / s      {:.3e} ({} cells)", summary.cell_updates_per_second, summary.cells);
+    for c in &sim.capsules {
+        if let Ok(s) = c.scalars() {
+            out!(
+                "  capsule {}             V = {:.4} U0, σ2 max {:.4} Gs, volume drift {:+.2e} (uncorrected)",
+                c.id,
+                s.speed,
+                s.sigma2_max,
+                s.volume_drift
+            );
+        }
+    }
+    if sim.max_near_wall > 0 {
+        out!(
+            "  warning               up to {} membrane nodes in one step were closer than 2 cells to a wall (their kernel crossed it; see solver/near_wall_nodes)",
+            sim.max_near_wall
+        );
+    }
     if let Some(p) = &rrd {
         out!("  rerun recording       {}", p.display());
     }

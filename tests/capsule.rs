@@ -108,3 +108,38 @@ fn membrane_instability_is_diagnosed() {
     // the scalars up to the failure were delivered
     assert!(!rec.capsule_memory.unwrap().is_empty());
 }
+
+/// Reduced shear-flow validation: Ca_E = 0.1 (ca = 0.3 on Gs), 8 cells per diameter, 642-node
+/// membrane, gap 8 a, t = 6/γ̇ (D settles by t ≈ 3). The published D∞ is 0.384 (Ramanujan &
+/// Pozrikidis, ±4 % between codes). Measured here: 0.395 at 8 cells per diameter (+2.9 %); the
+/// full table (docs/validation.md §8) shows the first-order grid error changes sign across Ca, so
+/// this point is checked at the 5 % and the lower-Ca points only in the recorded runs.
+#[test]
+fn capsule_in_shear_reaches_published_deformation() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/cases/shear_ca0.3.toml")).unwrap();
+    let case = common::case(&text).with_cells_per_diameter(Some(8)).unwrap();
+    let mut case = case;
+    case.stop.t_end = 6.0;
+    let (sim, summary, rec) = common::run(&case);
+    let caps = rec.capsule_memory.unwrap();
+    let late: Vec<f64> = caps.iter().filter(|(_, t, _)| *t >= 4.0).map(|(_, _, c)| c[0].taylor_d).collect();
+    let d = late.iter().sum::<f64>() / late.len() as f64;
+    let spread =
+        late.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - late.iter().cloned().fold(f64::INFINITY, f64::min);
+    let last = caps.last().unwrap().2[0];
+    println!(
+        "shear Ca_E 0.1, 8 cpd: {} steps, D∞ = {d:.4} (published 0.384, {:+.1} %), spread over t ≥ 4: {spread:.2e}, volume drift {:.2e}, centroid ({:.1e}, {:.1e}, {:.1e})",
+        summary.steps,
+        100.0 * (d / 0.384 - 1.0),
+        last.volume_drift,
+        last.centroid[0],
+        last.centroid[1],
+        last.centroid[2]
+    );
+    assert!((d / 0.384 - 1.0).abs() < 0.05, "D∞ = {d}");
+    assert!(spread < 0.01 * d, "D not steady: spread {spread}");
+    assert!(last.volume_drift.abs() < 0.01, "volume drift {}", last.volume_drift);
+    // the capsule stays at the centre of the box (the undisturbed flow is zero there)
+    assert!(last.centroid.iter().all(|c| c.abs() < 0.05), "{:?}", last.centroid);
+    assert_eq!(sim.max_near_wall, 0);
+}

@@ -24,6 +24,9 @@ impl Series {
 pub struct Log {
     pub series: BTreeMap<String, Series>,
     pub metadata: BTreeMap<String, String>,
+    /// The file ended inside a record (a run still writing, or cut short): the series hold
+    /// everything before that point.
+    pub truncated: bool,
 }
 
 impl Log {
@@ -40,7 +43,15 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
     let err = |e: mcap::McapError| Error::Mcap(format!("{}: {e}", path.display()));
     let mut log = Log::default();
     for m in mcap::MessageStream::new(&bytes).map_err(err)? {
-        let m = m.map_err(err)?;
+        let m = match m {
+            Ok(m) => m,
+            // a partial record at the end: keep what came before it
+            Err(e) if is_truncation(&e) => {
+                log.truncated = true;
+                break;
+            }
+            Err(e) => return Err(err(e)),
+        };
         let schema_ok = m.channel.schema.as_ref().is_some_and(|s| s.name == F64MA_NAME);
         if !schema_ok || m.channel.message_encoding != "cdr" {
             continue;
@@ -62,4 +73,13 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
         }
     }
     Ok(log)
+}
+
+/// Whether an MCAP read error means the file ends early (rather than bad content).
+fn is_truncation(e: &mcap::McapError) -> bool {
+    let msg = e.to_string().to_lowercase();
+    msg.contains("ended in the middle")
+        || msg.contains("unexpected end")
+        || msg.contains("eof")
+        || msg.contains("bad magic")
 }

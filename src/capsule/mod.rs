@@ -17,20 +17,28 @@
 //!
 //! # Explicit membrane time-step limits
 //! A membrane mode of wavelength h relaxes through the viscous fluid at the rate
-//! `Gs/(μ h)` (elastic) and `Eb/(μ h³)` (bending); in the units above
+//! `Gs/(μ h)` (elastic) and `Eb/(μ h³)` (bending). Modes shorter than the grid spacing Δ are not
+//! resolved by the kernel (their spread forces cancel over its 4Δ support, and the interpolated
+//! velocity cannot vary on that scale), so the shortest mode that moves has
+//! `h_eff = max(h_min, Δ)`, h_min the current shortest edge. In the units above
 //!
 //! ```text
-//! Δt_elastic = c_el · Ca · h_min,     Δt_bending = c_b · Ca · h_min³ / Eb*
+//! Δt_elastic = c_el · Ca · h_eff,     Δt_bending = c_b · Ca · h_eff³ / Eb*
 //! ```
 //!
-//! with h_min the current shortest edge; `c_el`, `c_b` are case parameters
-//! (`numerics.membrane_cfl`).
+//! `c_el`, `c_b` are case parameters (`numerics.membrane_cfl`, default 1); the measured stability
+//! edge lies several times higher (docs/validation.md §7).
 //!
 //! # Health checks
 //! Each names the capsule and the node or triangle: non-finite position or velocity, node speed
 //! above `max_node_speed`, a degenerate triangle (smaller principal stretch below 0.05 or area
 //! below 1e-3 of its reference), a folded edge (adjacent triangle normals more than 120° apart),
 //! relative volume drift above `max_volume_drift`.
+//!
+//! # Volume correction (optional, `numerics.volume_correction`)
+//! After each move the nodes are displaced by the minimal-norm step along ∇V that restores V0
+//! ([`crate::membrane::volume`]); the cumulative correction is logged so that the uncorrected
+//! drift stays visible.
 //!
 //! # Shape diagnostics
 //! Volume second moments `M = ∫ (x − c)(x − c)ᵀ dV` (exact for the polyhedron: per tetrahedron
@@ -42,6 +50,7 @@
 use crate::coupling::Stencils;
 use crate::error::{Error, Result};
 use crate::fluid::Fluid;
+use crate::membrane::volume::correct_volume;
 use crate::membrane::{geometry, Bending, Curvatures, Elastic, MembraneLaw, Mesh, TriangleState};
 use nalgebra::{Matrix2, Matrix3, Vector3};
 
@@ -86,6 +95,11 @@ pub struct CapsuleScalars {
     pub axes: [f64; 3],
     /// Nodes whose kernel crosses a wall.
     pub near_wall: usize,
+    /// Smallest triangle angle (degrees): mesh quality.
+    pub min_angle: f64,
+    /// Cumulative volume added by the optional correction, relative to V0 (0 when off); the
+    /// uncorrected drift is `volume_drift − volume_correction`.
+    pub volume_correction: f64,
 }
 
 /// A capsule: mesh, current positions, forces and the cached coupling stencils.
@@ -110,6 +124,12 @@ pub struct Capsule {
     pub stencils: Stencils,
     pub volume0: f64,
     pub near_wall: usize,
+    /// Apply the minimal-norm volume correction after every move (reported in
+    /// [`CapsuleScalars::volume_correction`]).
+    pub volume_correction: bool,
+    /// Cumulative volume added by the correction, relative to V0.
+    pub corrected: f64,
+    grad: Vec<Vector3<f64>>,
 }
 
 fn unstable(fluid: &Fluid, message: String) -> Error {
@@ -152,6 +172,9 @@ impl Capsule {
             stencils: Stencils::new(n),
             volume0,
             near_wall: 0,
+            volume_correction: false,
+            corrected: 0.0,
+            grad: Vec::new(),
             mesh,
         };
         c.near_wall = c.stencils.update(fluid, &c.x)?;
@@ -206,13 +229,20 @@ impl Capsule {
         if let Some(i) = self.x.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
             return Err(unstable(fluid, format!("capsule {}: node {i} has a non-finite position", self.id)));
         }
+        if self.volume_correction {
+            self.grad.resize(self.x.len(), Vector3::zeros());
+            let c = correct_volume(&self.mesh, &mut self.x, self.volume0, 1e-12, &mut self.grad)
+                .map_err(|e| unstable(fluid, format!("capsule {}: {e}", self.id)))?;
+            self.corrected += (c.volume_after - c.volume_before) / self.volume0;
+        }
         self.near_wall = self.stencils.update(fluid, &self.x)?;
         Ok(self.near_wall)
     }
 
-    /// Explicit membrane limits (Δt_elastic, Δt_bending); bending is ∞ when Eb* = 0.
-    pub fn dt_limits(&self, c_el: f64, c_b: f64) -> Result<(f64, f64)> {
-        let hmin = geometry::edge_stats(&self.mesh, &self.x)?.min;
+    /// Explicit membrane limits (Δt_elastic, Δt_bending) on a grid of spacing `grid_h`; bending
+    /// is ∞ when Eb* = 0.
+    pub fn dt_limits(&self, c_el: f64, c_b: f64, grid_h: f64) -> Result<(f64, f64)> {
+        let hmin = geometry::edge_stats(&self.mesh, &self.x)?.min.max(grid_h);
         let el = c_el * self.params.ca * hmin;
         let b = if self.params.eb > 0.0 { c_b * self.params.ca * hmin.powi(3) / self.params.eb } else { f64::INFINITY };
         Ok((el, b))
@@ -249,7 +279,7 @@ impl Capsule {
     fn check_triangles(&mut self, fluid: &Fluid) -> Result<()> {
         let a0 = self.elastic.reference_areas();
         for (t, s) in self.triangles.iter().enumerate() {
-            if !(s.l2 >= 0.05 && s.area >= 1e-3 * a0[t]) || !s.sigma2.is_finite() {
+            if !(s.l2 >= 0.05 && s.area >= 1e-3 * a0[t] && s.sigma2.is_finite()) {
                 return Err(unstable(
                     fluid,
                     format!(
@@ -333,6 +363,8 @@ impl Capsule {
             taylor_d: if l + b > 0.0 { (l - b) / (l + b) } else { 0.0 },
             axes: [ev[0], ev[1], ev[2]],
             near_wall: self.near_wall,
+            min_angle: geometry::min_angle(&self.mesh, &self.x)?.to_degrees(),
+            volume_correction: self.corrected,
         })
     }
 

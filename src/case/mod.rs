@@ -79,6 +79,10 @@ pub struct Physics {
 pub enum GeometryKind {
     Duct,
     Corner,
+    /// Simple shear between two walls moving along ±y at z = ±gap/2, periodic in y, free-slip
+    /// planes at x = ±width/2. Units there: velocity γ̇a, time 1/γ̇; `physics.re` is
+    /// Re_s = ρ γ̇ a²/μ and `capsule.ca` is μ γ̇ a / Gs.
+    Shear,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -91,6 +95,10 @@ pub struct GeometrySpec {
     pub inlet_length: Option<f64>,
     /// Corner: secondary arm from the corner exit to the outlet plane, in a.
     pub outlet_length: Option<f64>,
+    /// Shear: wall-to-wall distance (z), in a.
+    pub gap: Option<f64>,
+    /// Shear: distance between the free-slip planes (x), in a.
+    pub width: Option<f64>,
 }
 
 /// How the flow starts.
@@ -118,8 +126,8 @@ pub struct Numerics {
     pub visc_tol: f64,
     pub max_cycles: u32,
     pub initial: Initial,
-    /// Explicit membrane limits [c_el, c_b]: Δt ≤ c_el·Ca·h_min and Δt ≤ c_b·Ca·h_min³/Eb*
-    /// (h_min the shortest membrane edge).
+    /// Explicit membrane limits [c_el, c_b]: Δt ≤ c_el·Ca·h_eff and Δt ≤ c_b·Ca·h_eff³/Eb*
+    /// (h_eff = max(shortest membrane edge, grid spacing)).
     pub membrane_cfl: [f64; 2],
     /// Node speed (U0) above which a capsule run is declared unstable.
     pub max_node_speed: f64,
@@ -127,6 +135,9 @@ pub struct Numerics {
     pub max_volume_drift: f64,
     /// Stop the run when a node's kernel crosses a wall (else it is counted and logged).
     pub stop_on_wall_contact: bool,
+    /// Restore each capsule's volume after every move (minimal-norm correction, logged as
+    /// capsule/<id>/volume_correction). Off by default.
+    pub volume_correction: bool,
 }
 
 impl Default for Numerics {
@@ -141,10 +152,11 @@ impl Default for Numerics {
             visc_tol: 1e-6,
             max_cycles: 50,
             initial: Initial::Developed,
-            membrane_cfl: [0.5, 0.5],
+            membrane_cfl: [1.0, 1.0],
             max_node_speed: 20.0,
             max_volume_drift: 0.05,
             stop_on_wall_contact: false,
+            volume_correction: false,
         }
     }
 }
@@ -331,6 +343,27 @@ impl Case {
                     }
                 }
             }
+            GeometryKind::Shear => {
+                for (f, v) in [("geometry.gap", g.gap), ("geometry.width", g.width), ("geometry.length", g.length)] {
+                    let v = v.ok_or_else(|| {
+                        Error::case(f, "missing", "required for kind = \"shear\": a length in a, 3 ≤ value ≤ 100")
+                    })?;
+                    range(f, v, 3.0, true, 100.0, "3 ≤ value ≤ 100 (a)")?;
+                }
+                let nz = g.gap.unwrap_or(0.0) * self.numerics.cells_per_diameter as f64 / 2.0;
+                if (nz - nz.round()).abs() > 1e-9 || scene::shear::coarsening_multiple(nz.round() as usize) < 4 {
+                    return Err(Error::case(
+                        "geometry.gap",
+                        g.gap.unwrap_or(0.0),
+                        "a gap whose cell count gap·cells_per_diameter/2 is a whole number with at least two exact halvings (e.g. 6, 8, 12 a)",
+                    ));
+                }
+                for (f, v) in [("geometry.inlet_length", g.inlet_length), ("geometry.outlet_length", g.outlet_length)] {
+                    if let Some(v) = v {
+                        return Err(Error::case(f, v, "only for kind = \"corner\""));
+                    }
+                }
+            }
             GeometryKind::Corner => {
                 for f in ["geometry.inlet_length", "geometry.outlet_length"] {
                     let v = if f.ends_with("inlet_length") { g.inlet_length } else { g.outlet_length };
@@ -344,7 +377,14 @@ impl Case {
                     whole(f, v, W, 1000.0)?;
                 }
                 if let Some(v) = g.length {
-                    return Err(Error::case("geometry.length", v, "only for kind = \"duct\""));
+                    return Err(Error::case("geometry.length", v, "only for kind = \"duct\" or \"shear\""));
+                }
+            }
+        }
+        if g.kind != GeometryKind::Shear {
+            for (f, v) in [("geometry.gap", g.gap), ("geometry.width", g.width)] {
+                if let Some(v) = v {
+                    return Err(Error::case(f, v, "only for kind = \"shear\""));
                 }
             }
         }
@@ -408,6 +448,15 @@ impl Case {
         self.output.sigma2_range.unwrap_or([0.0, 4.0 * self.capsule.as_ref().map_or(0.25, |c| c.ca)])
     }
 
+    /// The Reynolds number of the momentum equation in units of a: Re/3 in the ducts (Re on W =
+    /// 3a), Re_s itself in the shear box.
+    pub fn re_a(&self) -> f64 {
+        match self.geometry.kind {
+            GeometryKind::Shear => self.physics.re,
+            _ => self.physics.re / 3.0,
+        }
+    }
+
     /// Cells across the duct.
     pub fn n_across(&self) -> usize {
         (self.numerics.cells_per_diameter as usize * 3) / 2
@@ -421,6 +470,12 @@ impl Case {
             GeometryKind::Duct => scene::duct_geometry(n, g.length.unwrap_or(1.0)),
             GeometryKind::Corner => {
                 scene::corner_geometry(n, g.inlet_length.unwrap_or(W), g.outlet_length.unwrap_or(W))
+            }
+            GeometryKind::Shear => {
+                let gap = g.gap.unwrap_or(8.0);
+                let nz = (gap * self.numerics.cells_per_diameter as f64 / 2.0).round() as usize;
+                let wall = scene::shear::shear_wall_speed(1.0, gap);
+                scene::shear::shear_geometry(nz, gap, g.width.unwrap_or(8.0), g.length.unwrap_or(8.0), wall)
             }
         }
     }
@@ -437,11 +492,17 @@ impl Case {
         // arrays: 7 per velocity component (u, u_old, u*, N, N_old, rhs, force) + p, ψ, div,
         // + multigrid residuals and coarse levels (≈ 1/7 extra each); faces ≈ cells
         let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4);
-        let re_a = self.physics.re / 3.0;
-        // developed flow: |u| + |v| + |w| ≤ 2.1 U0 (duct centreline 2.096)
-        let dt_cfl = (self.numerics.cfl * h / 2.1).min(self.numerics.dt_max);
+        let re_a = self.re_a();
+        // developed flow: |u| + |v| + |w| ≤ 2.1 U0 (duct centreline 2.096), the wall speed gap/2
+        // in the shear box
+        let top = match self.geometry.kind {
+            GeometryKind::Shear => 0.5 * self.geometry.gap.unwrap_or(8.0),
+            _ => 2.1,
+        };
+        let dt_cfl = (self.numerics.cfl * h / top).min(self.numerics.dt_max);
+        let _ = n;
         Ok(Resolved {
-            n_across: n,
+            n_across: geometry.nz,
             h,
             re_a,
             geometry,
@@ -452,6 +513,18 @@ impl Case {
             dt_cfl,
             dt_viscous_explicit: re_a * h * h / 6.0,
         })
+    }
+
+    /// Apply a command-line membrane-mesh override (an error without a capsule).
+    pub fn with_mesh_level(mut self, level: Option<usize>) -> Result<Case> {
+        if let Some(l) = level {
+            match self.capsule.as_mut() {
+                Some(c) => c.mesh_level = l,
+                None => return Err(Error::case("capsule.mesh_level", l, "only for a case with a [capsule] section")),
+            }
+            self.validate()?;
+        }
+        Ok(self)
     }
 
     /// Apply a command-line resolution override.
@@ -488,7 +561,7 @@ impl std::fmt::Display for Resolved {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let g = &self.geometry;
         let (x0, x1) = g.x_extent();
-        writeln!(f, "  cells across W        {} (h = {:.6} a)", self.n_across, self.h)?;
+        writeln!(f, "  cells across (z)      {} (h = {:.6} a)", self.n_across, self.h)?;
         writeln!(f, "  grid (x × y × z)      {} × {} × {} cells (bounding box)", x1 - x0, g.ny(), g.nz)?;
         writeln!(
             f,

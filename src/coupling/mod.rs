@@ -113,12 +113,12 @@ fn build(l: &Layout, origin: [f64; 3], h: f64, x: &Vector3<f64>, out: &mut Stenc
                 .and_then(|(i, j)| l.col_at(i, j))
                 .filter(|&c| l.columns[c as usize].status != Status::Fixed);
             let wab = w1[0][a] * w1[1][b];
-            for c in 0..4 {
+            for (c, wc) in w1[2].iter().enumerate() {
                 let k = i0[2] + c as i64;
                 match col {
                     Some(cidx) if k >= klo as i64 && k < khi as i64 => {
                         out.idx[m] = (l.base(cidx) + k as usize) as u32;
-                        out.w[m] = wab * w1[2][c];
+                        out.w[m] = wab * wc;
                     }
                     _ => {
                         out.idx[m] = 0;

@@ -61,7 +61,7 @@ pub const MEMBRANE_SOLVER_SERIES: [(&str, &str, &str); 3] = [
 ];
 
 /// Per-capsule series `capsule/<id>/<suffix>`: (suffix, unit, meaning).
-pub const CAPSULE_SERIES: [(&str, &str, &str); 15] = [
+pub const CAPSULE_SERIES: [(&str, &str, &str); 17] = [
     ("centroid_x", "a", "volume centroid x"),
     ("centroid_y", "a", "volume centroid y"),
     ("centroid_z", "a", "volume centroid z"),
@@ -77,6 +77,8 @@ pub const CAPSULE_SERIES: [(&str, &str, &str); 15] = [
     ("taylor_d", "1", "Taylor deformation (L - B)/(L + B) in the y-z (shear) plane"),
     ("axis_long", "a", "longest semi-axis of the equivalent ellipsoid"),
     ("near_wall", "1", "nodes whose kernel crosses a wall"),
+    ("min_angle", "deg", "smallest triangle angle (mesh quality)"),
+    ("volume_correction", "1", "cumulative volume added by the optional correction / V0 (0 when off)"),
 ];
 
 /// Series name of a capsule quantity.
@@ -85,7 +87,7 @@ pub fn capsule_series(id: usize, suffix: &str) -> String {
 }
 
 /// The values of [`CAPSULE_SERIES`], in the same order.
-pub fn capsule_values(s: &crate::capsule::CapsuleScalars) -> [f64; 15] {
+pub fn capsule_values(s: &crate::capsule::CapsuleScalars) -> [f64; 17] {
     [
         s.centroid[0],
         s.centroid[1],
@@ -102,6 +104,8 @@ pub fn capsule_values(s: &crate::capsule::CapsuleScalars) -> [f64; 15] {
         s.taylor_d,
         s.axes[0],
         s.near_wall as f64,
+        s.min_angle,
+        s.volume_correction,
     ]
 }
 

@@ -73,10 +73,11 @@ pub fn blueprint() -> rerun::blueprint::Blueprint {
     };
     Blueprint::new(Horizontal::new([
         Vertical::new([
-            Spatial3DView::new("Duct").with_origin("/world").into(),
+            Spatial3DView::new("Scene").with_origin("/world").into(),
             Spatial2DView::new("Mid-plane speed |u| (z = 0)").with_origin("/slice").into(),
             Tabs::new([
                 TextDocumentView::new("Colour scale").with_origin(format!("/{}", paths::SLICE_LEGEND)).into(),
+                TextDocumentView::new("Membrane colours").with_origin(format!("/{}", paths::MESH_LEGEND)).into(),
                 TextDocumentView::new("Case").with_origin(format!("/{}", paths::CASE_TEXT)).into(),
             ])
             .into(),
@@ -93,6 +94,11 @@ pub fn blueprint() -> rerun::blueprint::Blueprint {
             ts("V-cycles", &["solver/pressure_cycles", "solver/viscous_cycles"]),
             ts("Final residuals", &["solver/pressure_residual", "solver/viscous_residual"]),
             ts("Driving gradient (duct)", &["fluid/drive_gradient"]),
+            ts("Capsule 0 speed [U0]", &["capsule/0/speed", "capsule/0/velocity_x", "capsule/0/velocity_y"]),
+            ts("Capsule 0 σ2 max / mean [Gs]", &["capsule/0/sigma2_max", "capsule/0/sigma2_mean"]),
+            ts("Capsule 0 volume drift", &["capsule/0/volume_drift"]),
+            ts("Capsule 0 Taylor D / long semi-axis", &["capsule/0/taylor_d", "capsule/0/axis_long"]),
+            ts("Δt and membrane limits [a/U0]", &["solver/dt", "solver/dt_elastic", "solver/dt_bending"]),
         ])
         .into(),
     ]))

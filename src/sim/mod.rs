@@ -111,7 +111,7 @@ impl Simulation {
         let n = &case.numerics;
         let periodic = case.geometry.kind == GeometryKind::Duct;
         let cfg = FluidConfig {
-            re_a: case.physics.re / 3.0,
+            re_a: case.re_a(),
             visc_tol: n.visc_tol,
             div_tol: n.div_tol,
             max_cycles: n.max_cycles,
@@ -119,11 +119,16 @@ impl Simulation {
         };
         let prof = DuctProfile::new(W);
         let inflow = |x: f64, z: f64| prof.velocity(x, z);
-        let mut fluid = Fluid::new(geo, cfg, (!periodic).then_some((&inflow as &dyn Fn(f64, f64) -> f64, W * W)))?;
+        let has_inlet = case.geometry.kind == GeometryKind::Corner;
+        let mut fluid = Fluid::new(geo, cfg, has_inlet.then_some((&inflow as &dyn Fn(f64, f64) -> f64, W * W)))?;
         match (n.initial, case.geometry.kind) {
             (Initial::Rest, _) => fluid.set_velocity(|_, _| 0.0),
             (Initial::Developed, GeometryKind::Duct) => {
                 fluid.set_velocity(|a, x| if a == 1 { prof.velocity(x[0], x[2]) } else { 0.0 })
+            }
+            (Initial::Developed, GeometryKind::Shear) => {
+                let g = fluid.geo.clone();
+                fluid.set_velocity(|a, x| crate::scene::shear::couette_velocity(&g, x)[a])
             }
             (Initial::Developed, GeometryKind::Corner) => fluid.set_velocity(|a, x| {
                 let half = W / 2.0;
@@ -140,7 +145,9 @@ impl Simulation {
         let mut capsules = Vec::new();
         if let Some(c) = &case.capsule {
             let p = c.position;
-            capsules.push(Capsule::sphere(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid)?);
+            let mut cap = Capsule::sphere(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid)?;
+            cap.volume_correction = n.volume_correction;
+            capsules.push(cap);
         }
         let mut sim = Simulation {
             case: case.clone(),
@@ -169,7 +176,7 @@ impl Simulation {
         let c = self.case.numerics.membrane_cfl;
         self.capsules.iter().fold((f64::INFINITY, f64::INFINITY), |(el, be), cap| {
             // a mesh whose edges cannot be measured fails the checks of the next step instead
-            let (e, b) = cap.dt_limits(c[0], c[1]).unwrap_or((f64::INFINITY, f64::INFINITY));
+            let (e, b) = cap.dt_limits(c[0], c[1], self.fluid.geo.h).unwrap_or((f64::INFINITY, f64::INFINITY));
             (el.min(e), be.min(b))
         })
     }
