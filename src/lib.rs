@@ -1,8 +1,9 @@
 //! # capsule-view
 //!
-//! Solver and inspection tool for elastic capsules in microfluidic channels. This version holds
-//! the fluid core: incompressible Navier–Stokes in a straight periodic square duct and in the
-//! L-shaped corner duct of the study, recorded to Rerun and MCAP.
+//! Solver and inspection tool for elastic capsules in microfluidic channels: incompressible
+//! Navier–Stokes in a straight periodic square duct, the L-shaped corner duct of the study and a
+//! shear box, with capsule membranes coupled by the immersed-boundary method, recorded to Rerun
+//! and MCAP.
 //!
 //! ## Equations (dimensionless: lengths in a, velocities in U0, time in a/U0, p in μU0/a)
 //!
@@ -10,8 +11,9 @@
 //! Re_a (∂u/∂t + ∇·(u u)) = −∇p + Δu + f,     ∇·u = 0,     Re_a = Re/3 = ρU0a/μ
 //! ```
 //!
-//! `f` is the body force per face that the capsule coupling will write (the fluid's
-//! acceleration hook, [`fluid::Fluid::force`]).
+//! `f = f_b/Ca` is the membrane force density spread onto the faces by [`coupling`] (the fluid's
+//! acceleration hook, [`fluid::Fluid::force`]). In the shear box the units are γ̇a and 1/γ̇ and
+//! Re_a = Re_s = ργ̇a²/μ.
 //!
 //! ## The time step ([`fluid::Fluid::step`])
 //! 1. advect (explicit, limited upwind-biased flux form, extrapolated as in SBDF2);
@@ -21,24 +23,31 @@
 //! 5. hold the flow rate (periodic duct);
 //! 6. advance the clock.
 //!
-//! The time loop ([`sim`]) picks Δt from the advective CFL number (never from viscosity),
-//! checks stability and hands scalars and slices to the sinks ([`record`]).
+//! The time loop ([`sim`]) wraps this in the capsule stages (interpolate → membrane forces →
+//! spread → fluid step → move nodes → checks), picks Δt from the advective CFL number and the
+//! explicit membrane limits (never from viscosity), checks stability and hands scalars, meshes
+//! and slices to the sinks ([`record`]).
 //!
 //! ## Module map
 //! * [`case`] — TOML schema, validation, resolved parameters.
 //! * [`fluid`] — MAC grid of fluid cells only ([`fluid::grid`]), multigrid
 //!   ([`fluid::multigrid`]), coupled operators ([`fluid::ops`]), the solver.
 //! * [`membrane`] — capsule membrane, independent of the grid: icosphere meshes, strain-energy
-//!   laws, constant-strain-triangle elastic forces, surface geometry.
-//! * [`scene`] — duct and corner geometries, the exact duct profile, wall surfaces.
+//!   laws, constant-strain-triangle elastic forces, bending, surface geometry.
+//! * [`coupling`] — immersed boundary: kernel, cached stencils, interpolation and spreading (the
+//!   only module that sees both the grid and membrane nodes).
+//! * [`capsule`] — one capsule in the flow: forces, node advection, Δt limits, health checks,
+//!   shape diagnostics.
+//! * [`scene`] — duct, corner and shear-box geometries, the exact duct profile, wall surfaces.
 //! * [`sim`] — the time loop.
 //! * [`diagnostics`] — pure functions of the state (scalars, the mid-plane slice).
 //! * [`record`] — Rerun and MCAP sinks; all paths and topics in [`record::paths`].
 //! * [`analysis`] — MCAP replay.
 //! * [`bench`] — the step benchmark.
 //!
-//! Dependency rules: `fluid`, `case`, `scene` import nothing from `sim` or `record`; `record`
-//! reads `diagnostics`, never solver internals.
+//! Dependency rules: `fluid`, `membrane`, `scene` import nothing from `sim` or `record`;
+//! `membrane` knows nothing of the grid; `record` reads `diagnostics` and plain capsule scalars,
+//! never solver internals.
 
 pub mod analysis;
 pub mod bench;
