@@ -136,7 +136,7 @@ pub struct Numerics {
     /// Stop the run when a node's kernel crosses a wall (else it is counted and logged).
     pub stop_on_wall_contact: bool,
     /// Restore each capsule's volume after every move (minimal-norm correction, logged as
-    /// capsule/<id>/volume_correction). Off by default.
+    /// `capsule/<id>/volume_correction`). Off by default.
     pub volume_correction: bool,
 }
 
