@@ -66,7 +66,9 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
         s.v.push(vals.first().copied().unwrap_or(f64::NAN));
     }
     for rec in mcap::read::LinearReader::new(&bytes).map_err(err)? {
-        if let Ok(mcap::records::Record::Metadata(md)) = rec {
+        // the reader keeps yielding the same error on a truncated file: stop at the first one
+        let Ok(rec) = rec else { break };
+        if let mcap::records::Record::Metadata(md) = rec {
             if md.name == "capsule-view" {
                 log.metadata.extend(md.metadata);
             }
@@ -82,4 +84,44 @@ fn is_truncation(e: &mcap::McapError) -> bool {
         || msg.contains("unexpected end")
         || msg.contains("eof")
         || msg.contains("bad magic")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::mcap_sink::McapSink;
+
+    /// A log cut anywhere (a run still writing, or killed) reads back up to the cut, flagged as
+    /// truncated, and never hangs.
+    #[test]
+    fn truncated_logs_read_up_to_the_cut() {
+        let dir = std::env::temp_dir().join(format!("cv_replay_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let full = dir.join("full.mcap");
+        let mut m = McapSink::create(&full, BTreeMap::new()).unwrap();
+        for k in 0..3000u64 {
+            m.write("a/x", k, k as f64 * 0.01, k as f64).unwrap();
+            if k % 1000 == 999 {
+                m.flush().unwrap();
+            }
+        }
+        m.finish().unwrap();
+        let bytes = std::fs::read(&full).unwrap();
+        let whole = read(&full).unwrap();
+        assert!(!whole.truncated);
+        assert_eq!(whole.get("a/x").unwrap().v.len(), 3000);
+        for cut in [bytes.len() / 3, bytes.len() / 2, bytes.len() - 40] {
+            let p = dir.join(format!("cut{cut}.mcap"));
+            std::fs::write(&p, &bytes[..cut]).unwrap();
+            let log = read(&p).unwrap();
+            let n = log.series.get("a/x").map_or(0, |s| s.v.len());
+            assert!(log.truncated, "cut at {cut}");
+            // a cut in the summary section (the last case) loses no messages
+            assert!(n < 3000 || cut + 100 > bytes.len(), "cut at {cut}: {n}");
+            if let Some(s) = log.series.get("a/x") {
+                assert!(s.v.iter().enumerate().all(|(i, v)| *v == i as f64), "values in order up to the cut");
+            }
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
