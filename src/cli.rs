@@ -143,13 +143,13 @@ fn dispatch(cli: Cli) -> Result<()> {
             out!("  geometry              {:?}, Re = {}", c.geometry.kind, c.physics.re);
             out!("{r}");
             if let Some(cap) = &c.capsule {
-                let nodes = 10 * 4usize.pow(cap.mesh_level as u32) + 2;
-                // icosphere edge ≈ 1.1 × (4π/(2·nodes))^½ for the unit sphere
-                let edge = 1.1 * (4.0 * std::f64::consts::PI / (2.0 * nodes as f64)).sqrt();
+                let mesh = capsule_view::membrane::Mesh::icosphere(cap.mesh_level)?;
+                let nodes = mesh.n_nodes();
+                let edge = capsule_view::membrane::geometry::edge_stats(&mesh, &mesh.positions)?.min;
                 let he = edge.max(r.h);
                 let [ce, cb] = c.numerics.membrane_cfl;
                 out!(
-                    "  capsule               Ca = {} (on Gs), {:?}, Eb/(Gs a²) = {}, κ0 = {} /a, mesh level {} ({nodes} nodes, edge ≈ {edge:.3} a = {:.2} h), centre {:?}",
+                    "  capsule               Ca = {} (on Gs), {:?}, Eb/(Gs a²) = {}, κ0 = {} /a, mesh level {} ({nodes} nodes, shortest edge {edge:.3} a = {:.2} h), centre {:?}",
                     cap.ca, cap.law, cap.bending, cap.kappa0, cap.mesh_level, edge / r.h, cap.position
                 );
                 let bend = if cap.bending > 0.0 {

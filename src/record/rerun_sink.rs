@@ -27,8 +27,8 @@ pub struct RerunSink {
     bytes: Vec<u8>,
     /// Colour range of σ2 (Gs), fixed for the run.
     pub sigma2_range: [f64; 2],
+    /// Capsules whose static content (series styling, mesh topology) is logged.
     capsules_seen: Vec<usize>,
-    topology_logged: Vec<usize>,
     tracks: std::collections::BTreeMap<usize, Vec<[f32; 3]>>,
 }
 
@@ -112,7 +112,6 @@ impl RerunSink {
             bytes: Vec::new(),
             sigma2_range: [0.0, 1.0],
             capsules_seen: Vec::new(),
-            topology_logged: Vec::new(),
             tracks: Default::default(),
         }
     }
@@ -177,9 +176,7 @@ impl RerunSink {
         );
         self.rec.log_static(paths::SLICE_LEGEND, &rerun::TextDocument::new(legend)).map_err(rr)?;
         for (name, unit, what) in paths::FLUID_SERIES {
-            self.rec
-                .log_static(name, &rerun::SeriesLines::new().with_names([format!("{name} [{unit}]: {what}")]))
-                .map_err(rr)?;
+            self.style_series(name, unit, what)?;
         }
         Ok(())
     }
@@ -233,23 +230,30 @@ impl RerunSink {
         Ok(())
     }
 
-    /// Static styling of the capsule series and the σ2 legend (once, before the first frame).
-    fn begin_capsule(&mut self, id: usize) -> Result<()> {
-        if self.capsules_seen.contains(&id) {
+    /// Static styling (legend name) of one scalar series.
+    fn style_series(&self, name: &str, unit: &str, what: &str) -> Result<()> {
+        self.rec
+            .log_static(name, &rerun::SeriesLines::new().with_names([format!("{name} [{unit}]: {what}")]))
+            .map_err(rr)
+    }
+
+    /// Static content of a capsule, once before its first frame: series styling, mesh topology,
+    /// and (for the first capsule) the membrane solver series and the σ2 legend.
+    fn begin_capsule(&mut self, f: &super::MeshFrame<'_>) -> Result<()> {
+        if self.capsules_seen.contains(&f.id) {
             return Ok(());
         }
-        self.capsules_seen.push(id);
+        self.capsules_seen.push(f.id);
         for (suffix, unit, what) in paths::CAPSULE_SERIES {
-            let name = paths::capsule_series(id, suffix);
-            self.rec
-                .log_static(name.as_str(), &rerun::SeriesLines::new().with_names([format!("{name} [{unit}]: {what}")]))
-                .map_err(rr)?;
+            self.style_series(&paths::capsule_series(f.id, suffix), unit, what)?;
         }
+        let tri: Vec<[u32; 3]> = f.triangles.iter().map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect();
+        self.rec
+            .log_static(paths::capsule_mesh(f.id), &Mesh3D::update_fields().with_triangle_indices(tri))
+            .map_err(rr)?;
         if self.capsules_seen.len() == 1 {
             for (name, unit, what) in paths::MEMBRANE_SOLVER_SERIES {
-                self.rec
-                    .log_static(name, &rerun::SeriesLines::new().with_names([format!("{name} [{unit}]: {what}")]))
-                    .map_err(rr)?;
+                self.style_series(name, unit, what)?;
             }
             let [lo, hi] = self.sigma2_range;
             let legend = format!(
@@ -266,13 +270,8 @@ impl RerunSink {
     /// One membrane frame: topology once (static), then vertex positions and σ2 colours; the
     /// centroid as a labelled point and the recent track (bounded length).
     pub fn mesh(&mut self, step: u64, t: f64, f: &super::MeshFrame<'_>) -> Result<()> {
-        self.begin_capsule(f.id)?;
+        self.begin_capsule(f)?;
         let path = paths::capsule_mesh(f.id);
-        if !self.topology_logged.contains(&f.id) {
-            self.topology_logged.push(f.id);
-            let tri: Vec<[u32; 3]> = f.triangles.iter().map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect();
-            self.rec.log_static(path.as_str(), &Mesh3D::update_fields().with_triangle_indices(tri)).map_err(rr)?;
-        }
         self.time(step, t);
         let pos: Vec<[f32; 3]> = f.positions.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
         let [lo, hi] = self.sigma2_range;
