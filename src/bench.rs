@@ -67,6 +67,7 @@ pub fn bench_case(n_across: usize, re: f64) -> Case {
         output: Output { slice_interval: 0.0, ..Output::default() },
         stop: Stop { t_end: 1e6, max_steps: 1, steady_tol: None, max_speed: 50.0 },
         capsule: None,
+        release: None,
     }
 }
 

@@ -78,6 +78,15 @@ enum Command {
     },
     /// Benchmark membrane force evaluations (not a test).
     BenchMembrane(MembraneBench),
+    /// Passage metrics of every capsule of one or many runs: summary.json and summary.csv in
+    /// DIR (pairs and trains normalised by a single capsule's Veq at the same Re, Ca and
+    /// resolution when that run is among the inputs; else by their own).
+    Report {
+        #[arg(required = true)]
+        mcaps: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Print scalar series of an MCAP log as a table (no names: list the series).
     Series {
         mcap: PathBuf,
@@ -149,9 +158,20 @@ fn dispatch(cli: Cli) -> Result<()> {
                 let he = edge.max(r.h);
                 let [ce, cb] = c.numerics.membrane_cfl;
                 out!(
-                    "  capsule               Ca = {} (on Gs), {:?}, Eb/(Gs a²) = {}, κ0 = {} /a, mesh level {} ({nodes} nodes, shortest edge {edge:.3} a = {:.2} h), centre {:?}",
-                    cap.ca, cap.law, cap.bending, cap.kappa0, cap.mesh_level, edge / r.h, cap.position
+                    "  capsule               Ca = {} (on Gs), {:?}, Eb/(Gs a²) = {}, κ0 = {} /a, mesh level {} ({nodes} nodes, shortest edge {edge:.3} a = {:.2} h)",
+                    cap.ca, cap.law, cap.bending, cap.kappa0, cap.mesh_level, edge / r.h
                 );
+                match (&c.release, cap.position) {
+                    (Some(rel), _) => out!(
+                        "  release               {} capsule(s) at {:?} a (Dc = {} a before the corner entrance), next one after a centroid travel of {} a; removed 2 a before the outlet",
+                        rel.count,
+                        rel.centre(),
+                        rel.distance,
+                        rel.release_travel()
+                    ),
+                    (None, Some(p)) => out!("  capsule centre        {p:?} a"),
+                    (None, None) => {}
+                }
                 let bend = if cap.bending > 0.0 {
                     format!("{:.3e}", cb * cap.ca * he.powi(3) / cap.bending)
                 } else {
@@ -175,6 +195,38 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             run(&c, save, spawn, connect, mcap, plain)
         }
+        Command::Report { mcaps, out } => {
+            let runs = mcaps
+                .iter()
+                .map(|p| Ok((p.clone(), capsule_view::analysis::replay::read(p)?)))
+                .collect::<Result<Vec<_>>>()?;
+            let (rows, notes) = capsule_view::analysis::report::summarize(&runs);
+            for n in &notes {
+                eprintln!("note: {n}");
+            }
+            capsule_view::analysis::report::write_summary(&out, &rows)?;
+            out!("| run | capsule | Veq | t0 | Vmin/Vref | Vmax/Vref | Amax | t(Amax) − t0 | σ2 max peak | norm. |");
+            out!("|---|---|---|---|---|---|---|---|---|---|");
+            let o = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{v:.4}"));
+            for r in &rows {
+                let p = &r.passage;
+                out!(
+                    "| {} | {} | {} | {:.2} | {} | {} | {:.4} | {:.2} | {:.3} | {:?} |",
+                    r.case,
+                    p.capsule,
+                    o(p.v_eq),
+                    p.t0,
+                    o(p.v_min_ratio),
+                    o(p.v_max_ratio),
+                    p.a_max,
+                    p.t_amax,
+                    p.sigma2_max_peak,
+                    p.normalisation
+                );
+            }
+            out!("wrote {} and {}", out.join("summary.json").display(), out.join("summary.csv").display());
+            Ok(())
+        }
         Command::Series { mcap, names, every } => {
             let log = capsule_view::analysis::replay::read(&mcap)?;
             if names.is_empty() {
@@ -184,11 +236,20 @@ fn dispatch(cli: Cli) -> Result<()> {
                 return Ok(());
             }
             let cols: Vec<_> = names.iter().map(|n| log.get(n)).collect::<std::result::Result<_, _>>()?;
+            // rows: the union of the series' steps (capsules come and go), "-" where a series
+            // has no sample
+            let mut rows: std::collections::BTreeMap<u32, (f64, Vec<Option<f64>>)> = Default::default();
+            for (k, c) in cols.iter().enumerate() {
+                for i in 0..c.v.len() {
+                    let r = rows.entry(c.step[i]).or_insert_with(|| (c.t[i], vec![None; cols.len()]));
+                    r.1[k] = Some(c.v[i]);
+                }
+            }
             out!("t\t{}", names.join("\t"));
-            let n = cols.iter().map(|c| c.v.len()).min().unwrap_or(0);
-            for i in (0..n).step_by(every.max(1)) {
-                let row: Vec<String> = cols.iter().map(|c| format!("{:.6e}", c.v[i])).collect();
-                out!("{:.6}\t{}", cols[0].t[i], row.join("\t"));
+            for (t, vals) in rows.values().step_by(every.max(1)) {
+                let row: Vec<String> =
+                    vals.iter().map(|v| v.map_or_else(|| "-".to_string(), |v| format!("{v:.6e}"))).collect();
+                out!("{t:.6}\t{}", row.join("\t"));
             }
             Ok(())
         }
@@ -290,6 +351,20 @@ fn run(
         ("time_unit".to_string(), "a/U0 (message time 1 s = 1 a/U0)".to_string()),
         ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
     ]);
+    let mut metadata = metadata;
+    if let Some(c) = &case.capsule {
+        metadata.insert("ca".into(), c.ca.to_string());
+        metadata.insert("mesh_level".into(), c.mesh_level.to_string());
+        metadata.insert("bending".into(), c.bending.to_string());
+        metadata.insert("kappa0".into(), c.kappa0.to_string());
+    }
+    if let Some(r) = &case.release {
+        metadata.insert("release_distance".into(), r.distance.to_string());
+        metadata.insert("release_count".into(), r.count.to_string());
+        if let Some(d) = r.spacing {
+            metadata.insert("release_spacing".into(), d.to_string());
+        }
+    }
     let mcap_sink = McapSink::create(&mcap_path, metadata)?;
     let mut rerun = rerun;
     if let Some(r) = rerun.as_mut() {

@@ -1,3 +1,5 @@
-//! Offline analysis: replay MCAP logs into time series.
+//! Offline analysis: replay MCAP logs into time series, derive passage metrics.
 
+pub mod passage;
 pub mod replay;
+pub mod report;

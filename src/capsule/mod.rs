@@ -84,6 +84,8 @@ pub struct CapsuleScalars {
     pub velocity: [f64; 3],
     pub speed: f64,
     pub area: f64,
+    /// Reduced area A = area / (4π a²) (SPEC.md), 1 for the initial sphere.
+    pub reduced_area: f64,
     pub volume: f64,
     /// (V − V0)/V0.
     pub volume_drift: f64,
@@ -97,6 +99,9 @@ pub struct CapsuleScalars {
     pub near_wall: usize,
     /// Smallest triangle angle (degrees): mesh quality.
     pub min_angle: f64,
+    /// Smallest node-to-wall distance in grid cells (filled by the simulation, which knows the
+    /// walls; the kernel reaches 2 cells).
+    pub wall_distance: f64,
     /// Cumulative volume added by the optional correction, relative to V0 (0 when off); the
     /// uncorrected drift is `volume_drift − volume_correction`.
     pub volume_correction: f64,
@@ -301,16 +306,25 @@ impl Capsule {
             let d = normal(pair[0]).dot(&normal(pair[1]));
             if d < -0.5 {
                 let ed = self.mesh.edges()[e];
+                let mid = 0.5 * (self.x[ed[0]] + self.x[ed[1]]);
+                let cen = self.x.iter().sum::<Vector3<f64>>() / self.x.len() as f64;
+                let off = mid - cen;
                 return Err(unstable(
                     fluid,
                     format!(
-                        "capsule {}: folded edge {e} (nodes {}–{}) between triangles {} and {}: normals {:.0}° apart (limit 120°)",
+                        "capsule {}: folded edge {e} (nodes {}–{}) between triangles {} and {}: normals {:.0}° apart (limit 120°), at ({:.3}, {:.3}, {:.3}) a, ({:.3}, {:.3}, {:.3}) a from the node centroid",
                         self.id,
                         ed[0],
                         ed[1],
                         pair[0],
                         pair[1],
-                        d.clamp(-1.0, 1.0).acos().to_degrees()
+                        d.clamp(-1.0, 1.0).acos().to_degrees(),
+                        mid.x,
+                        mid.y,
+                        mid.z,
+                        off.x,
+                        off.y,
+                        off.z
                     ),
                 ));
             }
@@ -356,6 +370,7 @@ impl Capsule {
             velocity: [vel.x, vel.y, vel.z],
             speed: vel.norm(),
             area,
+            reduced_area: area / (4.0 * std::f64::consts::PI),
             volume: vol,
             volume_drift: (vol - self.volume0) / self.volume0,
             sigma2_max: s_max,
@@ -365,6 +380,7 @@ impl Capsule {
             near_wall: self.near_wall,
             min_angle: geometry::min_angle(&self.mesh, &self.x)?.to_degrees(),
             volume_correction: self.corrected,
+            wall_distance: f64::INFINITY,
         })
     }
 

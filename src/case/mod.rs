@@ -26,9 +26,39 @@ pub struct Case {
     #[serde(default)]
     pub output: Output,
     pub stop: Stop,
-    /// One capsule released at the start (optional; none = fluid only).
+    /// The capsules' mechanics (optional; none = fluid only). Without `[release]` one capsule
+    /// starts at `capsule.position`.
     pub capsule: Option<CapsuleSpec>,
+    /// Corner scene: capsules released one after another on the primary arm's axis.
+    pub release: Option<ReleaseSpec>,
 }
+
+/// The study's release protocol (SPEC.md "Several capsules"): spherical capsules released with
+/// their centroid on the primary arm's axis (x = z = 0) at `distance` Dc upstream of the corner
+/// entrance (y = −W/2 − Dc); the next one as soon as the previous centroid has moved
+/// 2(1 + d0) from the release point; each removed when its leading node comes within one initial
+/// diameter (2a) of the outlet plane. The run ends once the last one has been removed (or at
+/// `stop.t_end`).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReleaseSpec {
+    /// Dc in a, from the corner entrance y = −W/2 to the release centroid. The study: 30.
+    pub distance: f64,
+    /// Number of capsules (1 = single, 2 = pair, 10 = train).
+    #[serde(default = "default_count")]
+    pub count: usize,
+    /// d0: the gap parameter of the protocol (release when the previous centroid has moved
+    /// 2(1 + d0)); required when count > 1.
+    pub spacing: Option<f64>,
+}
+
+fn default_count() -> usize {
+    1
+}
+
+/// Smallest distance (a) between the inlet plane and a release centroid: one duct width, over
+/// which a capsule's disturbance of the inflow decays (docs/results.md, inlet check).
+pub const RELEASE_INLET_CLEARANCE: f64 = W;
 
 /// Membrane law of a capsule.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
@@ -59,8 +89,9 @@ pub struct CapsuleSpec {
     /// Icosphere level of the membrane mesh: 2..=5 = 162, 642, 2562, 10242 nodes.
     #[serde(default = "default_mesh_level")]
     pub mesh_level: usize,
-    /// Centre of the sphere at release, in a.
-    pub position: [f64; 3],
+    /// Centre of the sphere at release, in a (duct and shear scenes; the corner scene releases
+    /// capsules by `[release]`).
+    pub position: Option<[f64; 3]>,
 }
 
 fn default_mesh_level() -> usize {
@@ -231,7 +262,25 @@ impl CapsuleSpec {
         if !(2..=5).contains(&self.mesh_level) {
             return Err(Error::case("capsule.mesh_level", self.mesh_level, "2..=5 (162, 642, 2562, 10242 nodes)"));
         }
-        for (k, v) in self.position.iter().enumerate() {
+        let p = match (self.position, &case.release) {
+            (Some(_), Some(_)) => {
+                return Err(Error::case(
+                    "capsule.position",
+                    "given",
+                    "not with a [release] section (capsules are released on the primary arm's axis)",
+                ))
+            }
+            (None, None) => {
+                return Err(Error::case(
+                    "capsule.position",
+                    "missing",
+                    "required without a [release] section: [x, y, z] in a",
+                ))
+            }
+            (Some(p), None) => p,
+            (None, Some(r)) => r.centre(),
+        };
+        for (k, v) in p.iter().enumerate() {
             if !v.is_finite() {
                 return Err(Error::case(&format!("capsule.position[{k}]"), v, "finite (a)"));
             }
@@ -245,7 +294,6 @@ impl CapsuleSpec {
             let k = (p[2] - geo.origin[2]) / geo.h;
             geo.has_cell(i, j) && k > 0.0 && k < geo.nz as f64
         };
-        let p = self.position;
         let probes = [
             [clear, 0.0, 0.0],
             [-clear, 0.0, 0.0],
@@ -256,7 +304,7 @@ impl CapsuleSpec {
         ];
         if !probes.iter().all(|d| inside([p[0] + d[0], p[1] + d[1], p[2] + d[2]])) {
             return Err(Error::case(
-                "capsule.position",
+                if case.release.is_some() { "release.distance" } else { "capsule.position" },
                 format!("{p:?}"),
                 format!("a centre whose sphere of radius 1 + 2h = {clear:.3} a lies inside the fluid"),
             ));
@@ -278,6 +326,61 @@ impl CapsuleSpec {
             kappa0: self.kappa0,
             level: self.mesh_level,
         })
+    }
+}
+
+impl ReleaseSpec {
+    /// The release centroid: on the primary arm's axis, Dc upstream of the corner entrance.
+    pub fn centre(&self) -> [f64; 3] {
+        [0.0, -W / 2.0 - self.distance, 0.0]
+    }
+
+    /// Centroid travel from the release point after which the next capsule is released.
+    pub fn release_travel(&self) -> f64 {
+        2.0 * (1.0 + self.spacing.unwrap_or(0.0))
+    }
+
+    fn validate(&self, case: &Case) -> Result<()> {
+        if case.geometry.kind != GeometryKind::Corner {
+            return Err(Error::case(
+                "release",
+                "given",
+                "only for kind = \"corner\" (duct and shear: capsule.position)",
+            ));
+        }
+        if case.capsule.is_none() {
+            return Err(Error::case(
+                "capsule",
+                "missing",
+                "a [capsule] section (the mechanics of the released capsules)",
+            ));
+        }
+        let l_in = case.geometry.inlet_length.unwrap_or(0.0);
+        let hi = l_in - RELEASE_INLET_CLEARANCE;
+        if !(self.distance.is_finite() && self.distance >= 1.5 && self.distance <= hi) {
+            return Err(Error::case(
+                "release.distance",
+                self.distance,
+                format!(
+                    "1.5 ≤ distance ≤ geometry.inlet_length − {RELEASE_INLET_CLEARANCE} = {hi} (a; the release centroid at least one duct width from the inlet plane)"
+                ),
+            ));
+        }
+        if !(1..=1000).contains(&self.count) {
+            return Err(Error::case("release.count", self.count, "1 ≤ count ≤ 1000"));
+        }
+        match (self.count, self.spacing) {
+            (1, _) => {}
+            (_, None) => {
+                return Err(Error::case(
+                    "release.spacing",
+                    "missing",
+                    "required when count > 1: d0 with 0 < d0 ≤ 100 (a)",
+                ))
+            }
+            (_, Some(d)) => range("release.spacing", d, 0.0, false, 100.0, "0 < spacing ≤ 100 (d0, a)")?,
+        }
+        Ok(())
     }
 }
 
@@ -409,6 +512,9 @@ impl Case {
         range("numerics.membrane_cfl[1]", cb, 0.0, false, 10.0, "0 < c_b ≤ 10")?;
         range("numerics.max_node_speed", n.max_node_speed, 0.0, false, 1e6, "0 < max_node_speed ≤ 1e6 (U0)")?;
         range("numerics.max_volume_drift", n.max_volume_drift, 0.0, false, 1.0, "0 < max_volume_drift ≤ 1")?;
+        if let Some(r) = &self.release {
+            r.validate(self)?;
+        }
         if let Some(c) = &self.capsule {
             c.validate(self)?;
         }

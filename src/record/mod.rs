@@ -24,8 +24,20 @@ pub trait Observer {
     fn wants_meshes(&self) -> bool {
         false
     }
-    /// Per-capsule scalars and the membrane solver series ([`paths::MEMBRANE_SOLVER_SERIES`]).
-    fn capsules(&mut self, _step: u64, _t: f64, _s: &[CapsuleScalars], _membrane: [f64; 3]) -> Result<()> {
+    /// Per-capsule scalars, the membrane solver series ([`paths::MEMBRANE_SOLVER_SERIES`]) and
+    /// the interspacing (i, d) of each neighbour pair ([`paths::PAIR_SERIES`]).
+    fn capsules(
+        &mut self,
+        _step: u64,
+        _t: f64,
+        _s: &[CapsuleScalars],
+        _membrane: [f64; 4],
+        _pairs: &[(usize, f64)],
+    ) -> Result<()> {
+        Ok(())
+    }
+    /// A capsule has been removed at the outlet.
+    fn capsule_removed(&mut self, _step: u64, _t: f64, _id: usize) -> Result<()> {
         Ok(())
     }
     /// One capsule's membrane mesh.
@@ -112,7 +124,14 @@ impl Observer for Recorders {
         self.rerun.is_some()
     }
 
-    fn capsules(&mut self, step: u64, t: f64, s: &[CapsuleScalars], membrane: [f64; 3]) -> Result<()> {
+    fn capsules(
+        &mut self,
+        step: u64,
+        t: f64,
+        s: &[CapsuleScalars],
+        membrane: [f64; 4],
+        pairs: &[(usize, f64)],
+    ) -> Result<()> {
         if let Some(m) = self.mcap.as_mut() {
             for ((name, _, _), v) in paths::MEMBRANE_SOLVER_SERIES.iter().zip(membrane.iter()) {
                 m.write(name, step, t, *v)?;
@@ -122,12 +141,22 @@ impl Observer for Recorders {
                     m.write(&paths::capsule_series(c.id, suffix), step, t, *v)?;
                 }
             }
+            for (i, d) in pairs {
+                m.write(&paths::pair_series(*i), step, t, *d)?;
+            }
         }
         if let Some(r) = self.rerun.as_mut() {
-            r.capsules(step, t, s, membrane)?;
+            r.capsules(step, t, s, membrane, pairs)?;
         }
         if let Some(mem) = self.capsule_memory.as_mut() {
             mem.push((step, t, s.to_vec()));
+        }
+        Ok(())
+    }
+
+    fn capsule_removed(&mut self, step: u64, t: f64, id: usize) -> Result<()> {
+        if let Some(r) = self.rerun.as_mut() {
+            r.capsule_removed(step, t, id)?;
         }
         Ok(())
     }

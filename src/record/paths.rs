@@ -50,7 +50,7 @@ pub fn fluid_values(s: &FluidScalars) -> [f64; 13] {
 }
 
 /// Membrane time-step series, logged when the case has capsules: (name, unit, meaning).
-pub const MEMBRANE_SOLVER_SERIES: [(&str, &str, &str); 3] = [
+pub const MEMBRANE_SOLVER_SERIES: [(&str, &str, &str); 4] = [
     ("solver/dt_elastic", "a/U0", "explicit elastic limit c_el Ca h_min (smallest over capsules)"),
     (
         "solver/dt_bending",
@@ -58,10 +58,11 @@ pub const MEMBRANE_SOLVER_SERIES: [(&str, &str, &str); 3] = [
         "explicit bending limit c_b Ca h_min^3 / Eb* (smallest over capsules; 0 = no bending)",
     ),
     ("solver/near_wall_nodes", "1", "nodes whose kernel crosses a wall (all capsules)"),
+    ("solver/capsules", "1", "capsules in the domain"),
 ];
 
 /// Per-capsule series `capsule/<id>/<suffix>`: (suffix, unit, meaning).
-pub const CAPSULE_SERIES: [(&str, &str, &str); 17] = [
+pub const CAPSULE_SERIES: [(&str, &str, &str); 19] = [
     ("centroid_x", "a", "volume centroid x"),
     ("centroid_y", "a", "volume centroid y"),
     ("centroid_z", "a", "volume centroid z"),
@@ -70,6 +71,7 @@ pub const CAPSULE_SERIES: [(&str, &str, &str); 17] = [
     ("velocity_z", "U0", "mean node velocity z"),
     ("speed", "U0", "|mean node velocity|"),
     ("area", "a^2", "membrane area"),
+    ("reduced_area", "1", "A = area / (4 pi a^2)"),
     ("volume", "a^3", "enclosed volume"),
     ("volume_drift", "1", "(V - V0)/V0, uncorrected"),
     ("sigma2_max", "Gs", "largest principal tension, max over triangles"),
@@ -79,7 +81,17 @@ pub const CAPSULE_SERIES: [(&str, &str, &str); 17] = [
     ("near_wall", "1", "nodes whose kernel crosses a wall"),
     ("min_angle", "deg", "smallest triangle angle (mesh quality)"),
     ("volume_correction", "1", "cumulative volume added by the optional correction / V0 (0 when off)"),
+    ("wall_distance", "cells", "smallest node-to-wall distance in grid cells (the kernel reaches 2)"),
 ];
+
+/// Interspacing series of the pair of capsules i, i + 1: `pair/<i>/d`.
+pub const PAIR_SERIES: (&str, &str, &str) =
+    ("d", "1", "interspacing |xc_i - xc_(i+1)| / 2 - 1 (a) of capsules i and i + 1");
+
+/// Series name of a pair quantity.
+pub fn pair_series(i: usize) -> String {
+    format!("pair/{i}/{}", PAIR_SERIES.0)
+}
 
 /// Series name of a capsule quantity.
 pub fn capsule_series(id: usize, suffix: &str) -> String {
@@ -87,7 +99,7 @@ pub fn capsule_series(id: usize, suffix: &str) -> String {
 }
 
 /// The values of [`CAPSULE_SERIES`], in the same order.
-pub fn capsule_values(s: &crate::capsule::CapsuleScalars) -> [f64; 17] {
+pub fn capsule_values(s: &crate::capsule::CapsuleScalars) -> [f64; 19] {
     [
         s.centroid[0],
         s.centroid[1],
@@ -97,6 +109,7 @@ pub fn capsule_values(s: &crate::capsule::CapsuleScalars) -> [f64; 17] {
         s.velocity[2],
         s.speed,
         s.area,
+        s.reduced_area,
         s.volume,
         s.volume_drift,
         s.sigma2_max,
@@ -106,6 +119,7 @@ pub fn capsule_values(s: &crate::capsule::CapsuleScalars) -> [f64; 17] {
         s.near_wall as f64,
         s.min_angle,
         s.volume_correction,
+        s.wall_distance,
     ]
 }
 
@@ -120,6 +134,10 @@ pub fn capsule_centroid(id: usize) -> String {
 /// Rerun entity of a capsule's centroid track (a line strip of the recent path).
 pub fn capsule_track(id: usize) -> String {
     format!("world/capsules/{id}/track")
+}
+/// Rerun entity holding everything of one capsule (cleared when it is removed).
+pub fn capsule_root(id: usize) -> String {
+    format!("world/capsules/{id}")
 }
 /// Rerun text entity describing the σ2 colour scale.
 pub const MESH_LEGEND: &str = "world/capsules/legend";

@@ -29,6 +29,8 @@ pub struct RerunSink {
     pub sigma2_range: [f64; 2],
     /// Capsules whose static content (series styling, mesh topology) is logged.
     capsules_seen: Vec<usize>,
+    /// Pairs whose interspacing series is styled.
+    pairs_seen: Vec<usize>,
     tracks: std::collections::BTreeMap<usize, Vec<[f32; 3]>>,
 }
 
@@ -112,6 +114,7 @@ impl RerunSink {
             bytes: Vec::new(),
             sigma2_range: [0.0, 1.0],
             capsules_seen: Vec::new(),
+            pairs_seen: Vec::new(),
             tracks: Default::default(),
         }
     }
@@ -216,7 +219,8 @@ impl RerunSink {
         step: u64,
         t: f64,
         s: &[crate::capsule::CapsuleScalars],
-        membrane: [f64; 3],
+        membrane: [f64; 4],
+        pairs: &[(usize, f64)],
     ) -> Result<()> {
         self.time(step, t);
         for ((name, _, _), v) in paths::MEMBRANE_SOLVER_SERIES.iter().zip(membrane) {
@@ -227,7 +231,23 @@ impl RerunSink {
                 self.rec.log(paths::capsule_series(c.id, suffix), &rerun::Scalars::single(v)).map_err(rr)?;
             }
         }
+        for (i, d) in pairs {
+            let name = paths::pair_series(*i);
+            if !self.pairs_seen.contains(i) {
+                self.pairs_seen.push(*i);
+                let (_, unit, what) = paths::PAIR_SERIES;
+                self.style_series(&name, unit, what)?;
+            }
+            self.rec.log(name, &rerun::Scalars::single(*d)).map_err(rr)?;
+        }
         Ok(())
+    }
+
+    /// A capsule left at the outlet: clear its mesh, centroid and track from this time on.
+    pub fn capsule_removed(&mut self, step: u64, t: f64, id: usize) -> Result<()> {
+        self.time(step, t);
+        self.tracks.remove(&id);
+        self.rec.log(paths::capsule_root(id), &rerun::Clear::recursive()).map_err(rr)
     }
 
     /// Static styling (legend name) of one scalar series.

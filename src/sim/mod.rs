@@ -15,20 +15,29 @@
 //! 4. fluid         u^n → u^{n+1}                 SBDF2 + projection, f held over the step
 //! 5. move          X^{n+1} = X^n + Δt AB2(U^n, U^{n−1}); stencils rebuilt; wall count
 //! 6. check         node speeds, volume drift, wall contact
+//! 7. release        corner protocol: remove capsules near the outlet, release the next one
 //! ```
+//!
+//! # Release protocol (corner scene, `[release]`, SPEC.md "Several capsules")
+//! Capsule 0 starts as a stress-free sphere at the release point (x, y, z) = (0, −W/2 − Dc, 0)
+//! at t = 0. After every step: a capsule whose leading node is within one initial diameter (2a)
+//! of the outlet plane is removed (its id is not reused); while fewer than `count` capsules have
+//! been released, the next one is released at the same point as soon as the volume centroid of
+//! the last one released has moved `2(1 + d0)` from it. Capsule ids count releases (0, 1, …).
+//! The run ends when the last capsule has been removed ([`StopReason::AllExited`]) or at t_end.
 //!
 //! Forces are explicit (evaluated at X^n and held over the step), so the membrane limits bound
 //! Δt. The σ2 reported with an output step is that of step 2 (positions X^n), the shape that of
 //! X^{n+1}.
 
-use crate::capsule::{Capsule, CapsuleScalars, Limits};
-use crate::case::{Case, GeometryKind, Initial};
+use crate::capsule::{Capsule, CapsuleParams, CapsuleScalars, Limits};
+use crate::case::{Case, GeometryKind, Initial, ReleaseSpec};
 use crate::diagnostics::{self, slice_size};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Status;
 use crate::fluid::{slot_position, Fluid, FluidConfig};
 use crate::record::{MeshFrame, Observer};
-use crate::scene::{profile::DuctProfile, W};
+use crate::scene::{profile::DuctProfile, walls::wall_distance, W};
 use std::time::Instant;
 
 /// Why a run ended.
@@ -37,7 +46,23 @@ pub enum StopReason {
     EndTime,
     MaxSteps,
     Steady,
+    /// Every capsule of the release protocol has been released and removed at the outlet.
+    AllExited,
 }
+
+/// State of the release protocol.
+struct Release {
+    spec: ReleaseSpec,
+    params: CapsuleParams,
+    /// Capsules released so far (= the next id).
+    released: usize,
+    /// x of the outlet plane.
+    outlet_x: f64,
+}
+
+/// Distance (a) before the outlet plane at which a capsule's leading node gets it removed: one
+/// initial diameter (SPEC.md).
+pub const OUTLET_REMOVAL: f64 = 2.0;
 
 /// What a finished run reports.
 #[derive(Clone, Debug)]
@@ -102,6 +127,11 @@ pub struct Simulation {
     pub max_near_wall: usize,
     next_mesh: f64,
     sigma_buf: Vec<f32>,
+    release: Option<Release>,
+    /// Capsules removed at the outlet by the last step (ids), for the observers.
+    removed: Vec<usize>,
+    /// Every removal so far: (id, time).
+    pub exits: Vec<(usize, f64)>,
 }
 
 impl Simulation {
@@ -143,11 +173,25 @@ impl Simulation {
         }
         let (w, h) = slice_size(&fluid.geo);
         let mut capsules = Vec::new();
+        let mut release = None;
         if let Some(c) = &case.capsule {
-            let p = c.position;
+            let p = match &case.release {
+                Some(r) => r.centre(),
+                None => c.position.ok_or_else(|| Error::case("capsule.position", "missing", "[x, y, z] in a"))?,
+            };
             let mut cap = Capsule::sphere(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid)?;
             cap.volume_correction = n.volume_correction;
             capsules.push(cap);
+            if let Some(r) = &case.release {
+                let g = &fluid.geo;
+                let x1 = g.rows.iter().filter(|r| r.outlet).map(|r| r.x1).max().unwrap_or(0);
+                release = Some(Release {
+                    spec: r.clone(),
+                    params: c.params()?,
+                    released: 1,
+                    outlet_x: g.origin[0] + x1 as f64 * g.h,
+                });
+            }
         }
         let mut sim = Simulation {
             case: case.clone(),
@@ -163,6 +207,9 @@ impl Simulation {
             max_near_wall: 0,
             next_mesh: 0.0,
             sigma_buf: Vec::new(),
+            release,
+            removed: Vec::new(),
+            exits: Vec::new(),
         };
         // forces, velocities and membrane limits of the initial state, for the first output
         sim.interpolate()?;
@@ -246,12 +293,73 @@ impl Simulation {
         self.dt_prev = Some(dt);
         let near = self.move_capsules(dt)?;
         self.max_near_wall = self.max_near_wall.max(near);
-        self.check_capsules()
+        self.check_capsules()?;
+        self.release_and_remove()
     }
 
-    /// Scalars of every capsule.
+    /// Stage 7: the release protocol (module docs); removed ids are kept for the observers.
+    fn release_and_remove(&mut self) -> Result<()> {
+        let Some(rel) = self.release.as_mut() else { return Ok(()) };
+        let limit = rel.outlet_x - OUTLET_REMOVAL;
+        let t = self.fluid.time;
+        let (removed, exits) = (&mut self.removed, &mut self.exits);
+        self.capsules.retain(|c| {
+            let lead = c.x.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
+            let keep = lead < limit;
+            if !keep {
+                removed.push(c.id);
+                exits.push((c.id, t));
+            }
+            keep
+        });
+        if rel.released < rel.spec.count {
+            let p0 = rel.spec.centre();
+            let p0 = nalgebra::Vector3::new(p0[0], p0[1], p0[2]);
+            let last = self.capsules.iter().find(|c| c.id == rel.released - 1);
+            // the last one released has left (or travelled far enough): release the next one
+            let due = last.is_none_or(|c| (c.moments().0 - p0).norm() >= rel.spec.release_travel());
+            if due {
+                let mut cap = Capsule::sphere(rel.released, rel.params.clone(), p0, &self.fluid)?;
+                cap.volume_correction = self.case.numerics.volume_correction;
+                cap.interpolate(&self.fluid)?;
+                cap.compute_forces(&self.fluid)?;
+                self.capsules.push(cap);
+                rel.released += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether the release protocol is complete: every capsule released and removed.
+    pub fn all_exited(&self) -> bool {
+        self.release.as_ref().is_some_and(|r| r.released == r.spec.count) && self.capsules.is_empty()
+    }
+
+    /// Scalars of every capsule (with the node-to-wall distance in cells).
     pub fn capsule_scalars(&self) -> Result<Vec<CapsuleScalars>> {
-        self.capsules.iter().map(|c| c.scalars()).collect()
+        let geo = &self.fluid.geo;
+        self.capsules
+            .iter()
+            .map(|c| {
+                let mut s = c.scalars()?;
+                let d = c.x.iter().map(|p| wall_distance(geo, [p.x, p.y, p.z])).fold(f64::INFINITY, f64::min);
+                s.wall_distance = d / geo.h;
+                Ok(s)
+            })
+            .collect()
+    }
+
+    /// Interspacing `d = |xc_i − xc_j|/2 − 1` of each pair of capsules released one after the
+    /// other (ids i and i + 1, both in the domain): (i, d).
+    pub fn interspacings(scalars: &[CapsuleScalars]) -> Vec<(usize, f64)> {
+        let mut out = Vec::new();
+        for a in scalars {
+            if let Some(b) = scalars.iter().find(|b| b.id == a.id + 1) {
+                let d2: f64 = (0..3).map(|k| (a.centroid[k] - b.centroid[k]).powi(2)).sum();
+                out.push((a.id, d2.sqrt() / 2.0 - 1.0));
+            }
+        }
+        out
     }
 
     /// Next step size and the limit that set it.
@@ -376,11 +484,14 @@ impl Simulation {
             let dt = self.next_dt(t_end);
             self.step(dt)?;
             self.check_stability()?;
+            for id in std::mem::take(&mut self.removed) {
+                obs.capsule_removed(self.fluid.steps, self.fluid.time, id)?;
+            }
             let f = &self.fluid;
             let step = f.steps;
             let done_time = f.time >= t_end * (1.0 - 1e-12);
             let mut steady = false;
-            if step.is_multiple_of(every) || done_time {
+            if step.is_multiple_of(every) || done_time || self.all_exited() {
                 let mut s = diagnostics::fluid_scalars(f);
                 s.dt_limit = self.dt_limit.code();
                 obs.scalars(step, f.time, &s)?;
@@ -405,6 +516,9 @@ impl Simulation {
             if done_time {
                 break StopReason::EndTime;
             }
+            if self.all_exited() {
+                break StopReason::AllExited;
+            }
             if steady {
                 break StopReason::Steady;
             }
@@ -426,14 +540,16 @@ impl Simulation {
     }
 
     fn emit_capsule_scalars(&mut self, obs: &mut dyn Observer) -> Result<()> {
-        if self.capsules.is_empty() {
+        if self.capsules.is_empty() && self.release.is_none() {
             return Ok(());
         }
         let s = self.capsule_scalars()?;
+        let pairs = Simulation::interspacings(&s);
         let near: usize = self.capsules.iter().map(|c| c.near_wall).sum();
         let (el, be) = self.dt_membrane;
+        let el = if el.is_finite() { el } else { 0.0 };
         let be = if be.is_finite() { be } else { 0.0 };
-        obs.capsules(self.fluid.steps, self.fluid.time, &s, [el, be, near as f64])
+        obs.capsules(self.fluid.steps, self.fluid.time, &s, [el, be, near as f64, s.len() as f64], &pairs)
     }
 
     fn emit_meshes(&mut self, obs: &mut dyn Observer) -> Result<()> {
