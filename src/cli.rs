@@ -78,14 +78,37 @@ enum Command {
     },
     /// Benchmark membrane force evaluations (not a test).
     BenchMembrane(MembraneBench),
-    /// Passage metrics of every capsule of one or many runs: summary.json and summary.csv in
-    /// DIR (pairs and trains normalised by a single capsule's Veq at the same Re, Ca and
-    /// resolution when that run is among the inputs; else by their own).
+    /// Passage metrics of every capsule of one or many runs: summary.json, summary.csv and the
+    /// plots (PNG + SVG) in DIR (pairs and trains normalised by a single capsule's Veq at the
+    /// same Re, Ca and resolution when that run is among the inputs; else by their own).
     Report {
         #[arg(required = true)]
         mcaps: Vec<PathBuf>,
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Run many cases, at most --jobs at a time, skipping those whose outputs are complete
+    /// (OUT/<name>.done and a whole MCAP); or write a Slurm job array (--emit-slurm DIR).
+    Sweep {
+        #[arg(required = true)]
+        cases: Vec<PathBuf>,
+        /// Concurrent runs (each gets cores/jobs rayon threads).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Output folder of the runs (.rrd, .mcap, .log, .done per case).
+        #[arg(long, default_value = "recordings/sweep")]
+        out: PathBuf,
+        #[command(flatten)]
+        over: Overrides,
+        /// Write DIR/sweep.slurm + DIR/cases.txt for a cluster instead of running here.
+        #[arg(long)]
+        emit_slurm: Option<PathBuf>,
+        /// Slurm: CPUs per task.
+        #[arg(long, default_value_t = 8)]
+        slurm_cpus: usize,
+        /// Slurm: time limit per task.
+        #[arg(long, default_value = "48:00:00")]
+        slurm_time: String,
     },
     /// Print scalar series of an MCAP log as a table (no names: list the series).
     Series {
@@ -195,6 +218,39 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             run(&c, save, spawn, connect, mcap, plain)
         }
+        Command::Sweep { cases, jobs, out, over, emit_slurm, slurm_cpus, slurm_time } => {
+            use capsule_view::sweep;
+            if !(1..=64).contains(&jobs) {
+                anyhow::bail!("--jobs {jobs}: allowed 1..=64");
+            }
+            let so = sweep::Overrides { cells_per_diameter: over.cells_per_diameter, mesh_level: over.mesh_level };
+            let list = sweep::plan(&cases, &out, &so)?;
+            if let Some(dir) = emit_slurm {
+                let script = sweep::emit_slurm(&dir, &list, &out, &so, slurm_cpus, &slurm_time)?;
+                out!("wrote {} ({} array tasks) and {}", script.display(), list.len(), dir.join("cases.txt").display());
+                return Ok(());
+            }
+            let exe = std::env::current_exe().context("locating the capsule-view executable")?;
+            let results = sweep::run(&exe, &list, jobs, &so)?;
+            let mut failed = 0;
+            out!("| case | outcome |");
+            out!("|---|---|");
+            for (name, o) in &results {
+                let what = match o {
+                    sweep::Outcome::Skipped => "complete (skipped)".to_string(),
+                    sweep::Outcome::Finished { seconds } => format!("finished in {seconds:.1} s"),
+                    sweep::Outcome::Failed { code, last_line } => {
+                        failed += 1;
+                        format!("FAILED (exit {code:?}): {last_line}")
+                    }
+                };
+                out!("| {name} | {what} |");
+            }
+            if failed > 0 {
+                anyhow::bail!("{failed} of {} runs failed; their logs are in {}", results.len(), out.display());
+            }
+            Ok(())
+        }
         Command::Report { mcaps, out } => {
             let runs = mcaps
                 .iter()
@@ -205,6 +261,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                 eprintln!("note: {n}");
             }
             capsule_view::analysis::report::write_summary(&out, &rows)?;
+            let plots = capsule_view::analysis::report::write_plots(&out, &runs, &rows)?;
             out!("| run | capsule | Veq | t0 | Vmin/Vref | Vmax/Vref | Amax | t(Amax) − t0 | σ2 max peak | norm. |");
             out!("|---|---|---|---|---|---|---|---|---|---|");
             let o = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{v:.4}"));
@@ -225,6 +282,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                 );
             }
             out!("wrote {} and {}", out.join("summary.json").display(), out.join("summary.csv").display());
+            out!("plots (PNG + SVG): {}", plots.join(", "));
             Ok(())
         }
         Command::Series { mcap, names, every } => {
@@ -357,6 +415,10 @@ fn run(
         metadata.insert("mesh_level".into(), c.mesh_level.to_string());
         metadata.insert("bending".into(), c.bending.to_string());
         metadata.insert("kappa0".into(), c.kappa0.to_string());
+    }
+    if let (Some(a), Some(b)) = (case.geometry.inlet_length, case.geometry.outlet_length) {
+        metadata.insert("inlet_length".into(), a.to_string());
+        metadata.insert("outlet_length".into(), b.to_string());
     }
     if let Some(r) = &case.release {
         metadata.insert("release_distance".into(), r.distance.to_string());

@@ -42,7 +42,9 @@
 //! * [`sim`] — the time loop.
 //! * [`diagnostics`] — pure functions of the state (scalars, the mid-plane slice).
 //! * [`record`] — Rerun and MCAP sinks; all paths and topics in [`record::paths`].
-//! * [`analysis`] — MCAP replay.
+//! * [`analysis`] — MCAP replay, passage metrics, run summaries and report plots.
+//! * [`sweep`] — many runs as child processes (bounded concurrency, skip complete ones) or a
+//!   Slurm job array.
 //! * [`bench`] — the step benchmark.
 //!
 //! Dependency rules: `fluid`, `membrane`, `scene` import nothing from `sim` or `record`;
@@ -61,3 +63,4 @@ pub mod membrane;
 pub mod record;
 pub mod scene;
 pub mod sim;
+pub mod sweep;

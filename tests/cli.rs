@@ -215,3 +215,64 @@ fn unreachable_live_viewer_warns_and_the_run_goes_on() {
     assert!(err.contains("warning: no Rerun viewer"), "{err}");
     assert!(replay::read(&mcap).unwrap().get("fluid/max_speed").is_ok());
 }
+
+#[test]
+fn invalid_release_sections_name_the_field() {
+    let base = "name = \"bad\"\n[physics]\nre = 50.0\n[geometry]\nkind = \"corner\"\ninlet_length = 12.0\noutlet_length = 9.0\n[numerics]\ncells_per_diameter = 8\n[stop]\nt_end = 1.0\n[capsule]\nca = 0.1\n[release]\ndistance = 6.0\n";
+    let cases: Vec<(String, &str)> = vec![
+        (base.replace("distance = 6.0", "distance = 10.0"), "release.distance"),
+        (base.replace("distance = 6.0", "distance = 6.0\ncount = 2"), "release.spacing"),
+        (base.replace("distance = 6.0", "distance = 6.0\ncount = 0"), "release.count"),
+        (base.replace("ca = 0.1", "ca = 0.1\nposition = [0.0, -8.0, 0.0]"), "capsule.position"),
+        (base.replace("[capsule]\nca = 0.1\n", ""), "capsule"),
+        (
+            base.replace(
+                "kind = \"corner\"\ninlet_length = 12.0\noutlet_length = 9.0",
+                "kind = \"duct\"\nlength = 8.0",
+            ),
+            "release",
+        ),
+    ];
+    for (i, (text, field)) in cases.iter().enumerate() {
+        let p = tmp(&format!("badrel{i}.toml"));
+        std::fs::write(&p, text).unwrap();
+        let out = bin().arg("check").arg(&p).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
+        assert!(err.contains(field), "case {i}: error does not name {field}: {err}");
+    }
+}
+
+/// `sweep` runs two cases two at a time, marks them complete, skips them the second time, and
+/// writes a Slurm array for the same list.
+#[test]
+fn sweep_runs_skips_and_emits_slurm() {
+    let smoke = std::fs::read_to_string("cases/smoke.toml").unwrap().replace("t_end = 3.0", "t_end = 0.3");
+    let (a, b) = (tmp("sweep_a.toml"), tmp("sweep_b.toml"));
+    std::fs::write(&a, smoke.replace("name = \"smoke\"", "name = \"sweep_a\"")).unwrap();
+    std::fs::write(&b, smoke.replace("name = \"smoke\"", "name = \"sweep_b\"").replace("re = 50.0", "re = 1.0"))
+        .unwrap();
+    let out_dir = tmp("sweep_out");
+    let go = || bin().arg("sweep").arg(&a).arg(&b).args(["--jobs", "2", "--out"]).arg(&out_dir).output().unwrap();
+    let first = go();
+    let s1 = String::from_utf8_lossy(&first.stdout);
+    assert!(first.status.success(), "{s1}{}", String::from_utf8_lossy(&first.stderr));
+    assert_eq!(s1.matches("finished in").count(), 2, "{s1}");
+    for n in ["sweep_a", "sweep_b"] {
+        assert!(out_dir.join(format!("{n}.done")).is_file());
+        let log = replay::read(out_dir.join(format!("{n}.mcap"))).unwrap();
+        assert!(!log.truncated && log.get("solver/dt").unwrap().v.len() > 3);
+        assert!(out_dir.join(format!("{n}.rrd")).is_file() && out_dir.join(format!("{n}.log")).is_file());
+    }
+    let second = go();
+    let s2 = String::from_utf8_lossy(&second.stdout);
+    assert!(second.status.success());
+    assert_eq!(s2.matches("complete (skipped)").count(), 2, "{s2}");
+    let slurm = tmp("sweep_slurm");
+    let em =
+        bin().arg("sweep").arg(&a).arg(&b).arg("--emit-slurm").arg(&slurm).arg("--out").arg(&out_dir).output().unwrap();
+    assert!(em.status.success(), "{}", String::from_utf8_lossy(&em.stderr));
+    let script = std::fs::read_to_string(slurm.join("sweep.slurm")).unwrap();
+    assert!(script.contains("#SBATCH --array=1-2") && script.contains("capsule-view run \"$CASE\""), "{script}");
+    assert_eq!(std::fs::read_to_string(slurm.join("cases.txt")).unwrap().lines().count(), 2);
+}

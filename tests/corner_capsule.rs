@@ -5,7 +5,7 @@
 mod common;
 
 use capsule_view::analysis::passage::{capsule_ids, passage};
-use capsule_view::analysis::replay;
+use capsule_view::analysis::{replay, report};
 use capsule_view::record::mcap_sink::McapSink;
 use capsule_view::record::Recorders;
 use capsule_view::scene::W;
@@ -100,6 +100,24 @@ fn single_capsule_passage_as_the_study_describes() {
     // the outer wall is approached but not touched: the centroid swings towards +y after the turn
     let y_max = cy.v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     assert!(y_max > 0.05 && y_max < W / 2.0 - 1.0, "swing towards the outer wall: {y_max}");
+    // the report of this run: one summary row, the plots
+    let dir = std::env::temp_dir().join(format!("cv_corner_report_{}", std::process::id()));
+    let runs = vec![(PathBuf::from("corner_single_ci.mcap"), log)];
+    let (rows, notes) = report::summarize(&runs);
+    assert!(rows.len() == 1 && notes.is_empty(), "{notes:?}");
+    report::write_summary(&dir, &rows).unwrap();
+    let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2);
+    assert_eq!(csv.lines().next().unwrap().split(',').count(), report::CSV_COLUMNS.len());
+    let plots = report::write_plots(&dir, &runs, &rows).unwrap();
+    for stem in ["velocity", "area", "sigma2_max", "sigma2_mean"] {
+        assert!(plots.iter().any(|p| p == stem), "{plots:?}");
+        for ext in ["png", "svg"] {
+            let f = dir.join(format!("{stem}.{ext}"));
+            assert!(std::fs::metadata(&f).map(|m| m.len() > 1000).unwrap_or(false), "{}", f.display());
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// Pair, d0 = 0.5: the second capsule is released when the first one's centroid has moved

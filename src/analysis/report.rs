@@ -148,3 +148,142 @@ pub fn write_summary(dir: &Path, rows: &[Row]) -> Result<()> {
     let pc = dir.join("summary.csv");
     std::fs::write(&pc, csv).map_err(|e| Error::io(&pc, e))
 }
+
+/// Times shown around Vmin in the time plots.
+const PLOT_WINDOW: (f64, f64) = (-10.0, 20.0);
+
+/// The report's plots (PNG + SVG) in `dir`: V/Vref and A against t − t0, σ2 max and mean
+/// against t − t0, the interspacings d(t), the centroid trajectories in the mid-plane, Amax
+/// against Re and against Ca (single capsules). Returns the file stems written.
+pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<Vec<String>> {
+    use super::plots::{write_chart, Chart, Curve};
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let log_of = |r: &Row| runs.iter().find(|(p, _)| p.display().to_string() == r.run).map(|(_, l)| l);
+    let many = rows.len() > 1;
+    let label = |r: &Row| if many { format!("{} #{}", r.case, r.passage.capsule) } else { r.case.clone() };
+    let curves = |q: &str, scale: &dyn Fn(&Row) -> Option<f64>| -> Vec<Curve> {
+        rows.iter()
+            .filter_map(|r| {
+                let s = log_of(r)?.series.get(&format!("capsule/{}/{q}", r.passage.capsule))?;
+                let k = scale(r)?;
+                let t0 = r.passage.t0;
+                let points =
+                    s.t.iter()
+                        .zip(&s.v)
+                        .map(|(t, v)| (t - t0, v / k))
+                        .filter(|(t, _)| *t >= PLOT_WINDOW.0 && *t <= PLOT_WINDOW.1)
+                        .collect();
+                Some(Curve { label: label(r), points })
+            })
+            .collect()
+    };
+    let mut written = Vec::new();
+    let mut chart = |stem: &str, title: &str, x: &str, y: &str, c: &[Curve], markers: bool, outline| -> Result<()> {
+        if c.iter().all(|k| k.points.is_empty()) {
+            return Ok(());
+        }
+        let ch = Chart { title, x_label: x, y_label: y, curves: c, markers, duct_outline: outline };
+        write_chart(dir, stem, &ch)?;
+        written.push(stem.to_string());
+        Ok(())
+    };
+    let tx = "t − t0 (a/U0), t0 = time of Vmin";
+    chart(
+        "velocity",
+        "Capsule speed through the corner",
+        tx,
+        "V / Veq",
+        &curves("speed", &|r| r.passage.v_ref),
+        false,
+        None,
+    )?;
+    chart(
+        "area",
+        "Reduced membrane area",
+        tx,
+        "A = area / 4πa²",
+        &curves("reduced_area", &|_| Some(1.0)),
+        false,
+        None,
+    )?;
+    chart(
+        "sigma2_max",
+        "Largest principal tension, maximum",
+        tx,
+        "σ2 max (Gs)",
+        &curves("sigma2_max", &|_| Some(1.0)),
+        false,
+        None,
+    )?;
+    chart(
+        "sigma2_mean",
+        "Largest principal tension, area-weighted mean",
+        tx,
+        "σ2 mean (Gs)",
+        &curves("sigma2_mean", &|_| Some(1.0)),
+        false,
+        None,
+    )?;
+    // interspacings of every run
+    let mut d = Vec::new();
+    for (p, log) in runs {
+        let case = log.metadata.get("case").cloned().unwrap_or_else(|| p.display().to_string());
+        for (name, s) in log.series.iter().filter(|(n, _)| n.starts_with("pair/")) {
+            let i = name.trim_start_matches("pair/").trim_end_matches("/d");
+            d.push(Curve {
+                label: format!("{case} d{i}"),
+                points: s.t.iter().copied().zip(s.v.iter().copied()).collect(),
+            });
+        }
+    }
+    chart("interspacing", "Interspacing of neighbours", "t (a/U0)", "d = |xc_i − xc_i+1| / 2a − 1", &d, false, None)?;
+    // trajectories in the mid-plane
+    let mut tr = Vec::new();
+    let mut arms = None;
+    for (p, log) in runs {
+        let case = log.metadata.get("case").cloned().unwrap_or_else(|| p.display().to_string());
+        if arms.is_none() {
+            arms = meta::<f64>(log, "inlet_length").zip(meta::<f64>(log, "outlet_length"));
+        }
+        for id in capsule_ids(log) {
+            let (Some(x), Some(y)) = (
+                log.series.get(&format!("capsule/{id}/centroid_x")),
+                log.series.get(&format!("capsule/{id}/centroid_y")),
+            ) else {
+                continue;
+            };
+            tr.push(Curve {
+                label: format!("{case} #{id}"),
+                points: x.v.iter().copied().zip(y.v.iter().copied()).collect(),
+            });
+        }
+    }
+    if let Some(a) = arms {
+        chart("trajectories", "Centroid trajectories (mid-plane z = 0)", "x (a)", "y (a)", &tr, false, Some(a))?;
+    }
+    // Amax against Re (one curve per Ca) and against Ca (one curve per Re), single capsules
+    let singles: Vec<&Row> = rows.iter().filter(|r| r.count == Some(1)).collect();
+    let group = |key: &dyn Fn(&Row) -> Option<f64>, x: &dyn Fn(&Row) -> Option<f64>, name: &str| -> Vec<Curve> {
+        let mut keys: Vec<f64> = singles.iter().filter_map(|r| key(r)).collect();
+        keys.sort_by(f64::total_cmp);
+        keys.dedup();
+        keys.iter()
+            .map(|k| {
+                let mut pts: Vec<(f64, f64)> = singles
+                    .iter()
+                    .filter(|r| key(r) == Some(*k))
+                    .filter_map(|r| Some((x(r)?, r.passage.a_max)))
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                Curve { label: format!("{name} = {k}"), points: pts }
+            })
+            .collect()
+    };
+    let by_ca = group(&|r| r.ca, &|r| r.re, "Ca");
+    let by_re = group(&|r| r.re, &|r| r.ca, "Re");
+    if singles.len() > 1 {
+        chart("amax_re", "Largest reduced area against Re", "Re = ρU0W/μ", "Amax", &by_ca, true, None)?;
+        chart("amax_ca", "Largest reduced area against Ca", "Ca = μU0a/Gs", "Amax", &by_re, true, None)?;
+    }
+    Ok(written)
+}
