@@ -46,6 +46,14 @@ fn ensure_font() -> Result<()> {
 pub struct Curve {
     pub label: String,
     pub points: Vec<(f64, f64)>,
+    /// Points taken in pairs as separate segments (membrane sections) instead of a polyline.
+    pub segments: bool,
+}
+
+impl Curve {
+    pub fn line(label: String, points: Vec<(f64, f64)>) -> Curve {
+        Curve { label, points, segments: false }
+    }
 }
 
 /// A chart of curves with labelled axes.
@@ -56,8 +64,11 @@ pub struct Chart<'a> {
     pub curves: &'a [Curve],
     /// Draw points instead of lines (for sparse data such as Amax against Re).
     pub markers: bool,
-    /// Equal scales on both axes, with the corner duct's mid-plane outline (trajectories).
+    /// Equal scales on both axes, with the corner duct's mid-plane outline (inlet and outlet
+    /// arm lengths) — trajectories, membrane sections.
     pub duct_outline: Option<(f64, f64)>,
+    /// With `duct_outline`: the region shown [x0, x1, y0, y1] (default: the whole duct).
+    pub view: Option<[f64; 4]>,
 }
 
 const SIZE: (u32, u32) = (900, 600);
@@ -112,10 +123,8 @@ where
     let ((mut x0, mut x1), (mut y0, mut y1)) = bounds(c.curves);
     if let Some((l_in, l_out)) = c.duct_outline {
         // the whole mid-plane of the corner duct, equal scales
-        x0 = -W / 2.0 - 0.5;
-        x1 = W / 2.0 + l_out + 0.5;
-        y0 = -W / 2.0 - l_in - 0.5;
-        y1 = W / 2.0 + 0.5;
+        [x0, x1, y0, y1] =
+            c.view.unwrap_or([-W / 2.0 - 0.5, W / 2.0 + l_out + 0.5, -W / 2.0 - l_in - 0.5, W / 2.0 + 0.5]);
         let (w, h) = (SIZE.0 as f64 - 100.0, SIZE.1 as f64 - 100.0);
         let s = ((x1 - x0) / w).max((y1 - y0) / h);
         let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
@@ -149,7 +158,12 @@ where
         let color = colour(i);
         let pts: Vec<(f64, f64)> =
             curve.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
-        let series = if c.markers {
+        let series = if curve.segments {
+            chart
+                .draw_series(pts.chunks_exact(2).map(|p| PathElement::new(vec![p[0], p[1]], color.stroke_width(2))))
+                .map_err(rr)?
+                .label(curve.label.clone())
+        } else if c.markers {
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
                 .map_err(rr)?

@@ -24,6 +24,8 @@ impl Series {
 pub struct Log {
     pub series: BTreeMap<String, Series>,
     pub metadata: BTreeMap<String, String>,
+    /// Messages of more or fewer than one value (outlines): topic → (time, values), in order.
+    pub arrays: BTreeMap<String, Vec<(f64, Vec<f64>)>>,
     /// The file ended inside a record (a run still writing, or cut short): the series hold
     /// everything before that point.
     pub truncated: bool,
@@ -60,6 +62,10 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
             return Err(Error::Mcap(format!("{}: undecodable message on {}", path.display(), m.channel.topic)));
         };
         let name = m.channel.topic.trim_start_matches('/').to_string();
+        if vals.len() != 1 {
+            log.arrays.entry(name).or_default().push((m.log_time as f64 * 1e-9, vals));
+            continue;
+        }
         let s = log.series.entry(name).or_default();
         s.t.push(m.log_time as f64 * 1e-9);
         s.step.push(m.sequence);

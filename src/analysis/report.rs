@@ -5,6 +5,7 @@
 use super::passage::{capsule_ids, passage, Passage};
 use super::replay::Log;
 use crate::error::{Error, Result};
+use crate::scene::W;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -149,6 +150,9 @@ pub fn write_summary(dir: &Path, rows: &[Row]) -> Result<()> {
     std::fs::write(&pc, csv).map_err(|e| Error::io(&pc, e))
 }
 
+/// Times relative to Vmin at which the mid-plane sections are drawn.
+const OUTLINE_TIMES: [f64; 7] = [-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0];
+
 /// Times shown around Vmin in the time plots.
 const PLOT_WINDOW: (f64, f64) = (-10.0, 20.0);
 
@@ -173,7 +177,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
                         .map(|(t, v)| (t - t0, v / k))
                         .filter(|(t, _)| *t >= PLOT_WINDOW.0 && *t <= PLOT_WINDOW.1)
                         .collect();
-                Some(Curve { label: label(r), points })
+                Some(Curve::line(label(r), points))
             })
             .collect()
     };
@@ -182,7 +186,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
         if c.iter().all(|k| k.points.is_empty()) {
             return Ok(());
         }
-        let ch = Chart { title, x_label: x, y_label: y, curves: c, markers, duct_outline: outline };
+        let ch = Chart { title, x_label: x, y_label: y, curves: c, markers, duct_outline: outline, view: None };
         write_chart(dir, stem, &ch)?;
         written.push(stem.to_string());
         Ok(())
@@ -230,10 +234,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
         let case = log.metadata.get("case").cloned().unwrap_or_else(|| p.display().to_string());
         for (name, s) in log.series.iter().filter(|(n, _)| n.starts_with("pair/")) {
             let i = name.trim_start_matches("pair/").trim_end_matches("/d");
-            d.push(Curve {
-                label: format!("{case} d{i}"),
-                points: s.t.iter().copied().zip(s.v.iter().copied()).collect(),
-            });
+            d.push(Curve::line(format!("{case} d{i}"), s.t.iter().copied().zip(s.v.iter().copied()).collect()));
         }
     }
     chart("interspacing", "Interspacing of neighbours", "t (a/U0)", "d = |xc_i − xc_i+1| / 2a − 1", &d, false, None)?;
@@ -252,14 +253,50 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
             ) else {
                 continue;
             };
-            tr.push(Curve {
-                label: format!("{case} #{id}"),
-                points: x.v.iter().copied().zip(y.v.iter().copied()).collect(),
-            });
+            tr.push(Curve::line(format!("{case} #{id}"), x.v.iter().copied().zip(y.v.iter().copied()).collect()));
         }
     }
     if let Some(a) = arms {
         chart("trajectories", "Centroid trajectories (mid-plane z = 0)", "x (a)", "y (a)", &tr, false, Some(a))?;
+    }
+    // membrane sections by the mid-plane around the corner, one figure per run, at times
+    // relative to Vmin of its first capsule
+    let mut sections = Vec::new();
+    for (p, log) in runs {
+        let Some(r0) = rows.iter().find(|r| r.run == p.display().to_string()) else { continue };
+        let Some(a) = meta::<f64>(log, "inlet_length").zip(meta::<f64>(log, "outlet_length")) else { continue };
+        let mut sec = Vec::new();
+        for dt in OUTLINE_TIMES {
+            let t = r0.passage.t0 + dt;
+            for (name, frames) in log.arrays.iter().filter(|(n, _)| n.ends_with("/outline_z0")) {
+                let id = name.trim_start_matches("capsule/").trim_end_matches("/outline_z0");
+                // the frame nearest to t, if within half a second of it
+                let Some((tf, v)) = frames.iter().min_by(|x, y| (x.0 - t).abs().total_cmp(&(y.0 - t).abs())) else {
+                    continue;
+                };
+                if (tf - t).abs() > 0.5 || v.is_empty() {
+                    continue;
+                }
+                let pts = v.chunks_exact(2).map(|q| (q[0], q[1])).collect();
+                sec.push(Curve { label: format!("#{id}, t − t0 = {dt:+.0}"), points: pts, segments: true });
+            }
+        }
+        if sec.is_empty() {
+            continue;
+        }
+        let stem = format!("outlines_{}", r0.case);
+        let title = format!("{}: membrane in the mid-plane z = 0", r0.case);
+        let ch = Chart {
+            title: &title,
+            x_label: "x (a)",
+            y_label: "y (a)",
+            curves: &sec,
+            markers: false,
+            duct_outline: Some(a),
+            view: Some([-W / 2.0 - 1.0, W / 2.0 + 9.0, -W / 2.0 - 7.0, W / 2.0 + 1.0]),
+        };
+        write_chart(dir, &stem, &ch)?;
+        sections.push(stem);
     }
     // Amax against Re (one curve per Ca) and against Ca (one curve per Re), single capsules
     let singles: Vec<&Row> = rows.iter().filter(|r| r.count == Some(1)).collect();
@@ -275,7 +312,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
                     .filter_map(|r| Some((x(r)?, r.passage.a_max)))
                     .collect();
                 pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                Curve { label: format!("{name} = {k}"), points: pts }
+                Curve::line(format!("{name} = {k}"), pts)
             })
             .collect()
     };
@@ -285,5 +322,6 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
         chart("amax_re", "Largest reduced area against Re", "Re = ρU0W/μ", "Amax", &by_ca, true, None)?;
         chart("amax_ca", "Largest reduced area against Ca", "Ca = μU0a/Gs", "Amax", &by_re, true, None)?;
     }
+    written.extend(sections);
     Ok(written)
 }

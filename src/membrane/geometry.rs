@@ -158,10 +158,56 @@ pub fn min_angle(mesh: &Mesh, x: &[Vector3<f64>]) -> Result<f64> {
     Ok(m)
 }
 
+/// The membrane's section by the plane `z = z0`: one segment `[x_a, y_a, x_b, y_b]` per
+/// triangle that the plane cuts (edge crossings linearly interpolated; a node on the plane
+/// counts as above it, so every cut triangle gives exactly two crossings).
+pub fn plane_section(mesh: &Mesh, x: &[Vector3<f64>], z0: f64, out: &mut Vec<[f64; 4]>) -> Result<()> {
+    check(mesh, x)?;
+    out.clear();
+    for t in mesh.triangles() {
+        let mut pts = [[0.0; 2]; 2];
+        let mut n = 0;
+        for k in 0..3 {
+            let (a, b) = (x[t[k]], x[t[(k + 1) % 3]]);
+            if (a.z >= z0) != (b.z >= z0) && n < 2 {
+                let f = (z0 - a.z) / (b.z - a.z);
+                pts[n] = [a.x + f * (b.x - a.x), a.y + f * (b.y - a.y)];
+                n += 1;
+            }
+        }
+        if n == 2 {
+            out.push([pts[0][0], pts[0][1], pts[1][0], pts[1][1]]);
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    /// The section of a sphere through its centre is a closed polygon on the great circle:
+    /// every segment end at the radius (to the chord sag), the total length → 2πR.
+    #[test]
+    fn sphere_section_is_the_great_circle() {
+        let mut mesh = Mesh::icosphere(4).unwrap();
+        mesh.translate(Vector3::new(1.0, -2.0, 0.0));
+        let mut seg = Vec::new();
+        plane_section(&mesh, &mesh.positions, 0.013, &mut seg).unwrap();
+        let r = (1.0f64 - 0.013 * 0.013).sqrt();
+        let len: f64 = seg.iter().map(|s| ((s[2] - s[0]).powi(2) + (s[3] - s[1]).powi(2)).sqrt()).sum();
+        for s in &seg {
+            for (px, py) in [(s[0], s[1]), (s[2], s[3])] {
+                let d = ((px - 1.0).powi(2) + (py + 2.0).powi(2)).sqrt();
+                assert!((d - r).abs() < 5e-3, "{d}");
+            }
+        }
+        assert!((len - 2.0 * PI * r).abs() < 2e-3 * 2.0 * PI, "{len}");
+        // a plane that misses the capsule cuts nothing
+        plane_section(&mesh, &mesh.positions, 1.5, &mut seg).unwrap();
+        assert!(seg.is_empty());
+    }
 
     #[test]
     fn sphere_geometry() {

@@ -79,6 +79,11 @@ impl McapSink {
 
     /// Write one value of series `name` at simulated time `t`.
     pub fn write(&mut self, name: &str, step: u64, t: f64, value: f64) -> Result<()> {
+        self.write_values(name, step, t, &[value])
+    }
+
+    /// Write a message of several values (e.g. an outline) on topic `name` at time `t`.
+    pub fn write_values(&mut self, name: &str, step: u64, t: f64, values: &[f64]) -> Result<()> {
         let Some(w) = self.writer.as_mut() else { return Ok(()) };
         let path = &self.path;
         let id = match self.channels.get(name) {
@@ -90,7 +95,7 @@ impl McapSink {
                 id
             }
         };
-        encode_f64ma(&[value], &mut self.buf);
+        encode_f64ma(values, &mut self.buf);
         let ns = (t * 1e9).round().max(0.0) as u64;
         w.write_to_known_channel(
             &mcap::records::MessageHeader { channel_id: id, sequence: step as u32, log_time: ns, publish_time: ns },

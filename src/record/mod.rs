@@ -54,6 +54,8 @@ pub struct MeshFrame<'a> {
     /// Per-vertex σ2 (Gs).
     pub sigma2: &'a [f32],
     pub centroid: [f64; 3],
+    /// Section by the mid-plane z = 0: segments [x_a, y_a, x_b, y_b] (a).
+    pub outline: &'a [[f64; 4]],
 }
 
 /// The set of sinks of one run.
@@ -121,7 +123,8 @@ impl Observer for Recorders {
     }
 
     fn wants_meshes(&self) -> bool {
-        self.rerun.is_some()
+        // the MCAP keeps the mid-plane outline of each mesh frame
+        self.rerun.is_some() || self.mcap.is_some()
     }
 
     fn capsules(
@@ -162,6 +165,10 @@ impl Observer for Recorders {
     }
 
     fn mesh(&mut self, step: u64, t: f64, frame: &MeshFrame<'_>) -> Result<()> {
+        if let Some(m) = self.mcap.as_mut() {
+            let flat: Vec<f64> = frame.outline.iter().flatten().copied().collect();
+            m.write_values(&paths::capsule_series(frame.id, paths::OUTLINE_SERIES.0), step, t, &flat)?;
+        }
         if let Some(r) = self.rerun.as_mut() {
             r.mesh(step, t, frame)?;
         }

@@ -84,6 +84,11 @@ pub const CAPSULE_SERIES: [(&str, &str, &str); 19] = [
     ("wall_distance", "cells", "smallest node-to-wall distance in grid cells (the kernel reaches 2)"),
 ];
 
+/// The membrane's section by the mid-plane z = 0, MCAP only, every mesh frame: one message of
+/// 4n values `x_a, y_a, x_b, y_b` per segment (a), topic `capsule/<id>/outline_z0`.
+pub const OUTLINE_SERIES: (&str, &str, &str) =
+    ("outline_z0", "a", "section of the membrane by z = 0 as segments [x_a, y_a, x_b, y_b]...");
+
 /// Interspacing series of the pair of capsules i, i + 1: `pair/<i>/d`.
 pub const PAIR_SERIES: (&str, &str, &str) =
     ("d", "1", "interspacing |xc_i - xc_(i+1)| / 2 - 1 (a) of capsules i and i + 1");

@@ -127,6 +127,7 @@ pub struct Simulation {
     pub max_near_wall: usize,
     next_mesh: f64,
     sigma_buf: Vec<f32>,
+    outline_buf: Vec<[f64; 4]>,
     release: Option<Release>,
     /// Capsules removed at the outlet by the last step (ids), for the observers.
     removed: Vec<usize>,
@@ -207,6 +208,7 @@ impl Simulation {
             max_near_wall: 0,
             next_mesh: 0.0,
             sigma_buf: Vec::new(),
+            outline_buf: Vec::new(),
             release,
             removed: Vec::new(),
             exits: Vec::new(),
@@ -556,6 +558,7 @@ impl Simulation {
         let (step, t) = (self.fluid.steps, self.fluid.time);
         for c in &self.capsules {
             c.node_sigma2(&mut self.sigma_buf);
+            crate::membrane::geometry::plane_section(&c.mesh, &c.x, 0.0, &mut self.outline_buf)?;
             let (cen, _, _) = c.moments();
             obs.mesh(
                 step,
@@ -566,6 +569,7 @@ impl Simulation {
                     positions: &c.x,
                     sigma2: &self.sigma_buf,
                     centroid: [cen.x, cen.y, cen.z],
+                    outline: &self.outline_buf,
                 },
             )?;
         }
