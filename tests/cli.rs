@@ -165,6 +165,7 @@ fn invalid_cases_name_the_field() {
         (base.replace("kind = \"corner\"", "kind = \"bend\""), "kind"),
         (base.replace("t_end = 1.0", "t_end = nan"), "stop.t_end"),
         (base.replace("[numerics]", "[numerics]\ncfl = 2.0"), "numerics.cfl"),
+        (base.replace("[numerics]", "[numerics]\nmax_fold_angle = 10.0"), "numerics.max_fold_angle"),
         (base.replace("inlet_length = 6.0\n", ""), "geometry.inlet_length"),
         (base.replace("name = \"bad\"\n", ""), "name"),
     ];

@@ -32,7 +32,8 @@
 //! # Health checks
 //! Each names the capsule and the node or triangle: non-finite position or velocity, node speed
 //! above `max_node_speed`, a degenerate triangle (smaller principal stretch below 0.05 or area
-//! below 1e-3 of its reference), a folded edge (adjacent triangle normals more than 120° apart),
+//! below 1e-3 of its reference), a folded edge (adjacent triangle normals more than
+//! `max_fold_angle`, default 120°, apart),
 //! relative volume drift above `max_volume_drift`.
 //!
 //! # Volume correction (optional, `numerics.volume_correction`)
@@ -66,6 +67,8 @@ pub struct CapsuleParams {
     pub kappa0: f64,
     /// Icosphere level of the mesh.
     pub level: usize,
+    /// Curvature stencil of the bending force.
+    pub stencil: crate::membrane::bending::Stencil,
 }
 
 /// Limits of the health checks.
@@ -132,6 +135,9 @@ pub struct Capsule {
     /// Apply the minimal-norm volume correction after every move (reported in
     /// [`CapsuleScalars::volume_correction`]).
     pub volume_correction: bool,
+    /// Folded-edge limit: adjacent triangle normals more than this far apart (degrees) stop the
+    /// run (`numerics.max_fold_angle`, default 120).
+    pub max_fold_angle: f64,
     /// Cumulative volume added by the correction, relative to V0.
     pub corrected: f64,
     grad: Vec<Vector3<f64>>,
@@ -157,7 +163,7 @@ impl Capsule {
             return Err(Error::case("capsule.ca", params.ca, "a finite value > 0"));
         }
         let elastic = Elastic::new(&mesh)?;
-        let bending = Bending::new(params.eb, params.kappa0)?;
+        let bending = Bending::new(params.eb, params.kappa0)?.with_stencil(params.stencil);
         let n = mesh.n_nodes();
         let x = mesh.positions.clone();
         let volume0 = geometry::volume(&mesh, &x)?;
@@ -178,6 +184,7 @@ impl Capsule {
             volume0,
             near_wall: 0,
             volume_correction: false,
+            max_fold_angle: 120.0,
             corrected: 0.0,
             grad: Vec::new(),
             mesh,
@@ -302,9 +309,10 @@ impl Capsule {
             let [a, b, c] = tri[t];
             (self.x[b] - self.x[a]).cross(&(self.x[c] - self.x[a])).normalize()
         };
+        let limit = self.max_fold_angle.to_radians().cos();
         for (e, pair) in self.mesh.edge_triangles().iter().enumerate() {
             let d = normal(pair[0]).dot(&normal(pair[1]));
-            if d < -0.5 {
+            if d < limit {
                 let ed = self.mesh.edges()[e];
                 let mid = 0.5 * (self.x[ed[0]] + self.x[ed[1]]);
                 let cen = self.x.iter().sum::<Vector3<f64>>() / self.x.len() as f64;
@@ -312,13 +320,14 @@ impl Capsule {
                 return Err(unstable(
                     fluid,
                     format!(
-                        "capsule {}: folded edge {e} (nodes {}–{}) between triangles {} and {}: normals {:.0}° apart (limit 120°), at ({:.3}, {:.3}, {:.3}) a, ({:.3}, {:.3}, {:.3}) a from the node centroid",
+                        "capsule {}: folded edge {e} (nodes {}–{}) between triangles {} and {}: normals {:.0}° apart (limit {}°, numerics.max_fold_angle), at ({:.3}, {:.3}, {:.3}) a, ({:.3}, {:.3}, {:.3}) a from the node centroid",
                         self.id,
                         ed[0],
                         ed[1],
                         pair[0],
                         pair[1],
                         d.clamp(-1.0, 1.0).acos().to_degrees(),
+                        self.max_fold_angle,
                         mid.x,
                         mid.y,
                         mid.z,

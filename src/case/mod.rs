@@ -89,6 +89,10 @@ pub struct CapsuleSpec {
     /// Icosphere level of the membrane mesh: 2..=5 = 162, 642, 2562, 10242 nodes.
     #[serde(default = "default_mesh_level")]
     pub mesh_level: usize,
+    /// Curvature stencil of the bending force: "two-ring" (quartic fit, default) or
+    /// "one-ring" (the study's paraboloid), docs/validation.md §5.
+    #[serde(default)]
+    pub bending_stencil: crate::membrane::bending::Stencil,
     /// Centre of the sphere at release, in a (duct and shear scenes; the corner scene releases
     /// capsules by `[release]`).
     pub position: Option<[f64; 3]>,
@@ -164,6 +168,9 @@ pub struct Numerics {
     pub max_node_speed: f64,
     /// Relative volume drift |V − V0|/V0 above which a capsule run is declared unstable.
     pub max_volume_drift: f64,
+    /// Folded-edge limit (degrees): adjacent membrane triangles whose normals differ by more
+    /// stop the run as unstable.
+    pub max_fold_angle: f64,
     /// Stop the run when a node's kernel crosses a wall (else it is counted and logged).
     pub stop_on_wall_contact: bool,
     /// Restore each capsule's volume after every move (minimal-norm correction, logged as
@@ -186,6 +193,7 @@ impl Default for Numerics {
             membrane_cfl: [1.0, 1.0],
             max_node_speed: 20.0,
             max_volume_drift: 0.05,
+            max_fold_angle: 120.0,
             stop_on_wall_contact: false,
             volume_correction: false,
         }
@@ -325,6 +333,7 @@ impl CapsuleSpec {
             eb: self.bending,
             kappa0: self.kappa0,
             level: self.mesh_level,
+            stencil: self.bending_stencil,
         })
     }
 }
@@ -512,6 +521,7 @@ impl Case {
         range("numerics.membrane_cfl[1]", cb, 0.0, false, 10.0, "0 < c_b ≤ 10")?;
         range("numerics.max_node_speed", n.max_node_speed, 0.0, false, 1e6, "0 < max_node_speed ≤ 1e6 (U0)")?;
         range("numerics.max_volume_drift", n.max_volume_drift, 0.0, false, 1.0, "0 < max_volume_drift ≤ 1")?;
+        range("numerics.max_fold_angle", n.max_fold_angle, 30.0, true, 179.0, "30 ≤ max_fold_angle ≤ 179 (degrees)")?;
         if let Some(r) = &self.release {
             r.validate(self)?;
         }

@@ -72,7 +72,8 @@ pub const MIN_RING: usize = 5;
 pub const MAX_NORMAL_FITS: usize = 5;
 
 /// Which patch and polynomial the curvatures are fitted with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Stencil {
     /// The study's: paraboloid on the one-ring for κ, κg and again for Δsκ.
     OneRing,

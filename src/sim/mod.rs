@@ -182,6 +182,7 @@ impl Simulation {
             };
             let mut cap = Capsule::sphere(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid)?;
             cap.volume_correction = n.volume_correction;
+            cap.max_fold_angle = n.max_fold_angle;
             capsules.push(cap);
             if let Some(r) = &case.release {
                 let g = &fluid.geo;
@@ -323,6 +324,7 @@ impl Simulation {
             if due {
                 let mut cap = Capsule::sphere(rel.released, rel.params.clone(), p0, &self.fluid)?;
                 cap.volume_correction = self.case.numerics.volume_correction;
+                cap.max_fold_angle = self.case.numerics.max_fold_angle;
                 cap.interpolate(&self.fluid)?;
                 cap.compute_forces(&self.fluid)?;
                 self.capsules.push(cap);
