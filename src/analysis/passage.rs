@@ -6,7 +6,8 @@
 //!
 //! * **Vmin, t0** — the smallest speed while the centroid is within one duct width of the corner
 //!   square (`x < W/2 + W` and `y > −W/2 − W`); t0 is its time, and every time below is also
-//!   given relative to t0 (the study's `t = 0` at Vmin).
+//!   given relative to t0 (the study's `t = 0` at Vmin). Only for a complete passage: the
+//!   centroid must have left that window along the secondary arm before the log ends.
 //! * **Veq, Aeq** — speed and reduced area at `t0 − 5` (the study's convention: "the speed 5
 //!   time units before Vmin"), linearly interpolated; `None` when the capsule was released later
 //!   than that.
@@ -122,6 +123,13 @@ pub fn passage(log: &Log, id: usize, v_ref: Option<f64>) -> Result<Passage> {
         .map(|i| (i, speed.v[i]))
         .reduce(|a, b| if b.1 < a.1 { b } else { a })
         .ok_or_else(|| Error::Mcap(format!("capsule {id}: its centroid never came within W of the corner")))?;
+    // a passage is complete once the centroid has left the corner window along the secondary
+    // arm; a run that stopped inside it (or before) has no Vmin to report
+    if !(i0..n).any(|i| cx.v[i] >= W / 2.0 + W) {
+        return Err(Error::Mcap(format!(
+            "capsule {id}: the log ends before its centroid left the corner (x ≥ W/2 + W): incomplete passage"
+        )));
+    }
     let t0 = speed.t[i0];
     let t_eq = t0 - EQ_LEAD;
     let v_eq = value_at(speed, t_eq);
@@ -205,6 +213,9 @@ mod tests {
         let q = passage(&log, 0, Some(1.6)).unwrap();
         assert_eq!(q.normalisation, Normalisation::Single);
         assert!((q.v_min_ratio.unwrap() - p.v_min / 1.6).abs() < 1e-12);
+        // a log that ends inside the corner is an incomplete passage, not a metric
+        log.series.insert("capsule/0/centroid_x".into(), series(&t, |x| (1.5 * (x - 10.0)).clamp(0.0, 3.0)));
+        assert!(passage(&log, 0, None).is_err());
         // a capsule that never reaches the corner is an error, not a metric
         log.series.insert("capsule/0/centroid_y".into(), series(&t, |_| -20.0));
         assert!(passage(&log, 0, None).is_err());

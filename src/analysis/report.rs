@@ -150,6 +150,9 @@ pub fn write_summary(dir: &Path, rows: &[Row]) -> Result<()> {
     std::fs::write(&pc, csv).map_err(|e| Error::io(&pc, e))
 }
 
+/// The region of the mid-plane around the corner shown by the trajectory and section plots.
+const CORNER_VIEW: [f64; 4] = [-W / 2.0 - 1.0, W / 2.0 + 9.0, -W / 2.0 - 7.0, W / 2.0 + 1.0];
+
 /// Times relative to Vmin at which the mid-plane sections are drawn.
 const OUTLINE_TIMES: [f64; 7] = [-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0];
 
@@ -238,7 +241,8 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
         }
     }
     chart("interspacing", "Interspacing of neighbours", "t (a/U0)", "d = |xc_i − xc_i+1| / 2a − 1", &d, false, None)?;
-    // trajectories in the mid-plane
+    // trajectories in the mid-plane (written directly: `chart` borrows `written`)
+    let mut sections: Vec<String> = Vec::new();
     let mut tr = Vec::new();
     let mut arms = None;
     for (p, log) in runs {
@@ -257,11 +261,23 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
         }
     }
     if let Some(a) = arms {
-        chart("trajectories", "Centroid trajectories (mid-plane z = 0)", "x (a)", "y (a)", &tr, false, Some(a))?;
+        // around the corner, where the paths differ
+        let ch = Chart {
+            title: "Centroid trajectories (mid-plane z = 0)",
+            x_label: "x (a)",
+            y_label: "y (a)",
+            curves: &tr,
+            markers: false,
+            duct_outline: Some(a),
+            view: Some(CORNER_VIEW),
+        };
+        if !tr.is_empty() {
+            write_chart(dir, "trajectories", &ch)?;
+            sections.push("trajectories".to_string());
+        }
     }
     // membrane sections by the mid-plane around the corner, one figure per run, at times
     // relative to Vmin of its first capsule
-    let mut sections = Vec::new();
     for (p, log) in runs {
         let Some(r0) = rows.iter().find(|r| r.run == p.display().to_string()) else { continue };
         let Some(a) = meta::<f64>(log, "inlet_length").zip(meta::<f64>(log, "outlet_length")) else { continue };
@@ -293,7 +309,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
             curves: &sec,
             markers: false,
             duct_outline: Some(a),
-            view: Some([-W / 2.0 - 1.0, W / 2.0 + 9.0, -W / 2.0 - 7.0, W / 2.0 + 1.0]),
+            view: Some(CORNER_VIEW),
         };
         write_chart(dir, &stem, &ch)?;
         sections.push(stem);
