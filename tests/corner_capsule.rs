@@ -109,6 +109,14 @@ fn single_capsule_passage_as_the_study_describes() {
     let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), 2);
     assert_eq!(csv.lines().next().unwrap().split(',').count(), report::CSV_COLUMNS.len());
+    let font = std::env::var("CAPSULE_VIEW_FONT").is_ok()
+        || capsule_view::analysis::plots::FONT_CANDIDATES.iter().any(|p| std::path::Path::new(p).is_file());
+    if !font {
+        // without a TrueType font no plot can be labelled: the error must say how to give one
+        let e = report::write_plots(&dir, &runs, &rows).unwrap_err().to_string();
+        assert!(e.contains("CAPSULE_VIEW_FONT"), "{e}");
+        return;
+    }
     let plots = report::write_plots(&dir, &runs, &rows).unwrap();
     for stem in ["velocity", "area", "sigma2_max", "sigma2_mean"] {
         assert!(plots.iter().any(|p| p == stem), "{plots:?}");
