@@ -109,7 +109,7 @@ fn bounds(curves: &[Curve]) -> ((f64, f64), (f64, f64)) {
         return ((0.0, 1.0), (0.0, 1.0));
     }
     let pad = |a: f64, b: f64| {
-        let d = if b > a { 0.05 * (b - a) } else { 0.5 * a.abs().max(1e-3) };
+        let d = if b > a { 0.08 * (b - a) } else { 0.5 * a.abs().max(1e-3) };
         (a - d, b + d)
     };
     (pad(x0, x1), pad(y0, y1))
@@ -179,9 +179,12 @@ where
             .label_font(("sans-serif", 14))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            // in the duct plots the upper right is the secondary arm
+            // in the duct plots the upper right is the secondary arm; in the marker plots Amax
+            // rises with Re and Ca, so the upper left stays free
             .position(if c.duct_outline.is_some() {
                 SeriesLabelPosition::LowerRight
+            } else if c.markers {
+                SeriesLabelPosition::UpperLeft
             } else {
                 SeriesLabelPosition::UpperRight
             })
