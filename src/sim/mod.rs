@@ -60,6 +60,21 @@ struct Release {
     outlet_x: f64,
 }
 
+/// A stress-free spherical capsule at `centre` with the case's per-capsule numerics (volume
+/// correction, fold limit): the one constructor of the initial and the released capsules.
+fn new_capsule(
+    id: usize,
+    params: CapsuleParams,
+    centre: nalgebra::Vector3<f64>,
+    fluid: &Fluid,
+    n: &crate::case::Numerics,
+) -> Result<Capsule> {
+    let mut cap = Capsule::sphere(id, params, centre, fluid)?;
+    cap.volume_correction = n.volume_correction;
+    cap.max_fold_angle = n.max_fold_angle;
+    Ok(cap)
+}
+
 /// Distance (a) before the outlet plane at which a capsule's leading node gets it removed: one
 /// initial diameter (SPEC.md).
 pub const OUTLET_REMOVAL: f64 = 2.0;
@@ -180,10 +195,7 @@ impl Simulation {
                 Some(r) => r.centre(),
                 None => c.position.ok_or_else(|| Error::case("capsule.position", "missing", "[x, y, z] in a"))?,
             };
-            let mut cap = Capsule::sphere(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid)?;
-            cap.volume_correction = n.volume_correction;
-            cap.max_fold_angle = n.max_fold_angle;
-            capsules.push(cap);
+            capsules.push(new_capsule(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid, n)?);
             if let Some(r) = &case.release {
                 let g = &fluid.geo;
                 let x1 = g.rows.iter().filter(|r| r.outlet).map(|r| r.x1).max().unwrap_or(0);
@@ -322,9 +334,7 @@ impl Simulation {
             // the last one released has left (or travelled far enough): release the next one
             let due = last.is_none_or(|c| (c.moments().0 - p0).norm() >= rel.spec.release_travel());
             if due {
-                let mut cap = Capsule::sphere(rel.released, rel.params.clone(), p0, &self.fluid)?;
-                cap.volume_correction = self.case.numerics.volume_correction;
-                cap.max_fold_angle = self.case.numerics.max_fold_angle;
+                let mut cap = new_capsule(rel.released, rel.params.clone(), p0, &self.fluid, &self.case.numerics)?;
                 cap.interpolate(&self.fluid)?;
                 cap.compute_forces(&self.fluid)?;
                 self.capsules.push(cap);
