@@ -58,6 +58,7 @@ pub fn bench_case(n_across: usize, re: f64) -> Case {
             outlet_length: Some(30.0),
             gap: None,
             width: None,
+            mirror_z: false,
         },
         numerics: Numerics {
             cells_per_diameter: (n_across * 2 / 3) as u32,

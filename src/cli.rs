@@ -140,6 +140,9 @@ struct Overrides {
     /// Override capsule.mesh_level (2..=5: 162, 642, 2562, 10242 nodes).
     #[arg(long)]
     mesh_level: Option<usize>,
+    /// Switch geometry.mirror_z on: solve the half z > 0 with a mirror plane at z = 0.
+    #[arg(long)]
+    mirror_z: bool,
 }
 
 /// Entry point; returns the process exit code.
@@ -160,7 +163,10 @@ pub fn main() -> i32 {
 
 fn load(path: &Path, over: &Overrides) -> Result<Case> {
     let case = Case::load(path)?;
-    Ok(case.with_cells_per_diameter(over.cells_per_diameter)?.with_mesh_level(over.mesh_level)?)
+    Ok(case
+        .with_cells_per_diameter(over.cells_per_diameter)?
+        .with_mesh_level(over.mesh_level)?
+        .with_mirror_z(over.mirror_z)?)
 }
 
 fn dispatch(cli: Cli) -> Result<()> {
@@ -223,7 +229,11 @@ fn dispatch(cli: Cli) -> Result<()> {
             if !(1..=64).contains(&jobs) {
                 anyhow::bail!("--jobs {jobs}: allowed 1..=64");
             }
-            let so = sweep::Overrides { cells_per_diameter: over.cells_per_diameter, mesh_level: over.mesh_level };
+            let so = sweep::Overrides {
+                cells_per_diameter: over.cells_per_diameter,
+                mesh_level: over.mesh_level,
+                mirror_z: over.mirror_z,
+            };
             let list = sweep::plan(&cases, &out, &so)?;
             if let Some(dir) = emit_slurm {
                 let script = sweep::emit_slurm(&dir, &list, &out, &so, slurm_cpus, &slurm_time)?;
@@ -406,6 +416,7 @@ fn run(
         ("cells_per_diameter".to_string(), case.numerics.cells_per_diameter.to_string()),
         ("cells_across".to_string(), resolved.n_across.to_string()),
         ("geometry".to_string(), format!("{:?}", case.geometry.kind).to_lowercase()),
+        ("mirror_z".to_string(), case.geometry.mirror_z.to_string()),
         ("time_unit".to_string(), "a/U0 (message time 1 s = 1 a/U0)".to_string()),
         ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
     ]);

@@ -32,6 +32,7 @@ pub struct Job {
 pub struct Overrides {
     pub cells_per_diameter: Option<u32>,
     pub mesh_level: Option<usize>,
+    pub mirror_z: bool,
 }
 
 impl Overrides {
@@ -43,6 +44,9 @@ impl Overrides {
         if let Some(l) = self.mesh_level {
             a.extend(["--mesh-level".to_string(), l.to_string()]);
         }
+        if self.mirror_z {
+            a.push("--mirror-z".to_string());
+        }
         a
     }
 }
@@ -51,7 +55,10 @@ impl Overrides {
 pub fn plan(cases: &[PathBuf], out: &Path, over: &Overrides) -> Result<Vec<Job>> {
     let mut jobs: Vec<Job> = Vec::new();
     for p in cases {
-        let case = Case::load(p)?.with_cells_per_diameter(over.cells_per_diameter)?.with_mesh_level(over.mesh_level)?;
+        let case = Case::load(p)?
+            .with_cells_per_diameter(over.cells_per_diameter)?
+            .with_mesh_level(over.mesh_level)?
+            .with_mirror_z(over.mirror_z)?;
         if let Some(other) = jobs.iter().find(|j| j.case.name == case.name) {
             return Err(Error::case(
                 "name",

@@ -134,6 +134,10 @@ pub struct GeometrySpec {
     pub gap: Option<f64>,
     /// Shear: distance between the free-slip planes (x), in a.
     pub width: Option<f64>,
+    /// Duct and corner: solve the upper half z > 0 only, with a mirror plane at z = 0 (the
+    /// capsules must be centred on it; their membranes stay whole). Half the fluid cost.
+    #[serde(default)]
+    pub mirror_z: bool,
 }
 
 /// How the flow starts.
@@ -293,6 +297,13 @@ impl CapsuleSpec {
                 return Err(Error::case(&format!("capsule.position[{k}]"), v, "finite (a)"));
             }
         }
+        if case.geometry.mirror_z && p[2] != 0.0 {
+            return Err(Error::case(
+                "capsule.position[2]",
+                p[2],
+                "0 with geometry.mirror_z (the capsule must be centred on the mirror plane z = 0)",
+            ));
+        }
         // the whole sphere plus the kernel's 2 cells must lie in the fluid
         let geo = case.geometry();
         let clear = 1.0 + 2.0 * geo.h;
@@ -300,7 +311,9 @@ impl CapsuleSpec {
             let i = ((p[0] - geo.origin[0]) / geo.h).floor() as i32;
             let j = ((p[1] - geo.origin[1]) / geo.h).floor() as i32;
             let k = (p[2] - geo.origin[2]) / geo.h;
-            geo.has_cell(i, j) && k > 0.0 && k < geo.nz as f64
+            // on a half grid the fluid extends to its mirror image below z = 0
+            let k_lo = if geo.mirror_z { -(geo.nz as f64) } else { 0.0 };
+            geo.has_cell(i, j) && k > k_lo && k < geo.nz as f64
         };
         let probes = [
             [clear, 0.0, 0.0],
@@ -493,6 +506,13 @@ impl Case {
                 }
             }
         }
+        if g.kind == GeometryKind::Shear && g.mirror_z {
+            return Err(Error::case(
+                "geometry.mirror_z",
+                true,
+                "false for kind = \"shear\" (its moving walls make the flow antisymmetric in z)",
+            ));
+        }
         if g.kind != GeometryKind::Shear {
             for (f, v) in [("geometry.gap", g.gap), ("geometry.width", g.width)] {
                 if let Some(v) = v {
@@ -582,7 +602,7 @@ impl Case {
     pub fn geometry(&self) -> Geometry {
         let n = self.n_across();
         let g = &self.geometry;
-        match g.kind {
+        let full = match g.kind {
             GeometryKind::Duct => scene::duct_geometry(n, g.length.unwrap_or(1.0)),
             GeometryKind::Corner => {
                 scene::corner_geometry(n, g.inlet_length.unwrap_or(W), g.outlet_length.unwrap_or(W))
@@ -593,6 +613,11 @@ impl Case {
                 let wall = scene::shear::shear_wall_speed(1.0, gap);
                 scene::shear::shear_geometry(nz, gap, g.width.unwrap_or(8.0), g.length.unwrap_or(8.0), wall)
             }
+        };
+        // validation keeps mirror_z to the ducts, whose cell count across is even
+        match (g.mirror_z, scene::upper_half(&full)) {
+            (true, Some(half)) => half,
+            _ => full,
         }
     }
 
@@ -638,6 +663,15 @@ impl Case {
                 Some(c) => c.mesh_level = l,
                 None => return Err(Error::case("capsule.mesh_level", l, "only for a case with a [capsule] section")),
             }
+            self.validate()?;
+        }
+        Ok(self)
+    }
+
+    /// Apply the command-line `--mirror-z` (only switches it on).
+    pub fn with_mirror_z(mut self, on: bool) -> Result<Case> {
+        if on {
+            self.geometry.mirror_z = true;
             self.validate()?;
         }
         Ok(self)

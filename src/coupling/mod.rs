@@ -32,6 +32,15 @@
 //! crosses a wall, which SPEC.md forbids (keep ≥ 2 cells between nodes and walls). The count is
 //! returned by [`Stencils::update`] for the caller to report or stop on.
 //!
+//! # Mirror plane
+//!
+//! On the upper half of a flow symmetric about `z = 0` ([`crate::fluid::grid::Geometry::mirror_z`])
+//! the membrane stays whole. Spreading keeps the points above the plane: the full-domain force
+//! there is the sum over all nodes, those below the plane included, so nothing else is needed.
+//! Interpolation reads the mirror images of the points below the plane (`u, v` even, `w` odd),
+//! which is the full-domain interpolation of the symmetric field. The pair is then the
+//! restriction of the full-domain pair, and is adjoint over the full domain (not over the half).
+//!
 //! # Caching, parallelism, determinism
 //!
 //! Stencils (64 slot indices and weights per node and component) are rebuilt once per step after
@@ -85,13 +94,21 @@ impl Default for Stencil {
 #[derive(Clone, Debug, Default)]
 pub struct Stencils {
     per: [Vec<Stencil>; 3],
+    /// Interpolation stencils with the mirror images, on a half grid with a mirror plane
+    /// (`per` then serves spreading only).
+    mirrored: Option<[Vec<Stencil>; 3]>,
     /// Per node: true when a stencil point of any component was dropped at a wall.
     pub near_wall: Vec<bool>,
     h: f64,
 }
 
-/// Build the stencil of component layout `l` at position `x`; returns whether a point was dropped.
-fn build(l: &Layout, origin: [f64; 3], h: f64, x: &Vector3<f64>, out: &mut Stencil) -> bool {
+/// Build the stencil of component layout `l` at position `x`; returns whether a point was
+/// dropped at a wall. On a half grid with a mirror plane (`l.zmirror`), the points below the
+/// plane are the mirror images of stored slots: `mirror_reads` takes them (interpolation:
+/// `q(−k−1) = q(k)`, `w(−k) = −w(k)`, and `w = 0` on the plane), else they are left out
+/// without counting as dropped (spreading: the force below the plane belongs to the other half,
+/// whose own nodes are part of the membrane too).
+fn build(l: &Layout, origin: [f64; 3], h: f64, x: &Vector3<f64>, mirror_reads: bool, out: &mut Stencil) -> bool {
     let nd = l.var.node_dir();
     let mut i0 = [0i64; 3];
     let mut w1 = [[0.0; 4]; 3];
@@ -102,7 +119,8 @@ fn build(l: &Layout, origin: [f64; 3], h: f64, x: &Vector3<f64>, out: &mut Stenc
         i0[d] = f as i64 - 1;
         w1[d] = weights(t - f);
     }
-    let (klo, khi) = l.k_range();
+    let (klo, khi) = (l.k_range().0 as i64, l.k_range().1 as i64);
+    let is_w = l.var == Var::W;
     let mut dropped = false;
     let mut m = 0;
     for a in 0..4 {
@@ -115,15 +133,34 @@ fn build(l: &Layout, origin: [f64; 3], h: f64, x: &Vector3<f64>, out: &mut Stenc
             let wab = w1[0][a] * w1[1][b];
             for (c, wc) in w1[2].iter().enumerate() {
                 let k = i0[2] + c as i64;
-                match col {
-                    Some(cidx) if k >= klo as i64 && k < khi as i64 => {
-                        out.idx[m] = (l.base(cidx) + k as usize) as u32;
-                        out.w[m] = wab * wc;
+                // (slot, sign) of the value this point reads, None: no value (weight 0)
+                let slot = match col {
+                    Some(_) if k >= klo && k < khi => Some((k, 1.0)),
+                    Some(_) if l.zmirror && k < klo => {
+                        // below (or, for w, on) the mirror plane
+                        let image = if is_w { (k < 0).then_some((-k, -1.0)) } else { Some((-k - 1, 1.0)) };
+                        match image.filter(|_| mirror_reads) {
+                            Some((kk, sign)) if kk < khi => Some((kk, sign)),
+                            Some(_) => {
+                                dropped = true;
+                                None
+                            }
+                            None => None,
+                        }
+                    }
+                    _ => {
+                        dropped = true;
+                        None
+                    }
+                };
+                match (col, slot) {
+                    (Some(cidx), Some((kk, sign))) => {
+                        out.idx[m] = (l.base(cidx) + kk as usize) as u32;
+                        out.w[m] = sign * wab * wc;
                     }
                     _ => {
                         out.idx[m] = 0;
                         out.w[m] = 0.0;
-                        dropped = true;
                     }
                 }
                 m += 1;
@@ -138,6 +175,7 @@ impl Stencils {
     pub fn new(n: usize) -> Stencils {
         Stencils {
             per: [vec![Stencil::default(); n], vec![Stencil::default(); n], vec![Stencil::default(); n]],
+            mirrored: None,
             near_wall: vec![false; n],
             h: 0.0,
         }
@@ -165,14 +203,28 @@ impl Stencils {
         let (origin, h) = (fluid.geo.origin, fluid.geo.h);
         self.h = h;
         self.near_wall.iter_mut().for_each(|b| *b = false);
+        let mirror = fluid.geo.mirror_z;
+        if mirror && self.mirrored.is_none() {
+            let n = self.len();
+            self.mirrored =
+                Some([vec![Stencil::default(); n], vec![Stencil::default(); n], vec![Stencil::default(); n]]);
+        }
         for (a, var) in [Var::U, Var::V, Var::W].into_iter().enumerate() {
             let l = fluid.layout(var);
             let near = &mut self.near_wall;
+            // walls are counted from the stencils that read (the mirrored ones on a half grid)
             self.per[a].par_iter_mut().zip(near.par_iter_mut()).zip(x.par_iter()).for_each(|((s, nw), p)| {
-                if build(l, origin, h, p, s) {
+                if build(l, origin, h, p, false, s) && !mirror {
                     *nw = true;
                 }
             });
+            if let Some(m) = self.mirrored.as_mut().filter(|_| mirror) {
+                m[a].par_iter_mut().zip(near.par_iter_mut()).zip(x.par_iter()).for_each(|((s, nw), p)| {
+                    if build(l, origin, h, p, true, s) {
+                        *nw = true;
+                    }
+                });
+            }
         }
         Ok(self.near_wall.iter().filter(|b| **b).count())
     }
@@ -181,7 +233,10 @@ impl Stencils {
     pub fn interpolate(&self, fluid: &Fluid, out: &mut [Vector3<f64>]) -> Result<()> {
         self.check(out.len())?;
         let vel = &fluid.vel;
-        let per = &self.per;
+        let per = match (&self.mirrored, fluid.geo.mirror_z) {
+            (Some(m), true) => m,
+            _ => &self.per,
+        };
         out.par_iter_mut().enumerate().for_each(|(n, u)| {
             for a in 0..3 {
                 let s = &per[a][n];

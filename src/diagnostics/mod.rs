@@ -124,15 +124,16 @@ pub fn slice_size(geo: &Geometry) -> (usize, usize) {
 
 /// Speed on the mid-plane z = 0 at cell centres (x, y), written row by row with +y up
 /// (image row 0 = the highest y); NaN outside the fluid (the viewer leaves it blank). z = 0 is a face plane (nz even): u and
-/// v are averaged over the two cells that share it, w is read on it.
+/// v are averaged over the two cells that share it, w is read on it (on a half grid with a
+/// mirror plane, z = 0 is its low boundary: u and v of the first cell, w = 0).
 pub fn midplane_speed(f: &Fluid, out: &mut [f32]) {
     let geo = &f.geo;
     let (w, hgt) = slice_size(geo);
     let (x0, _) = geo.x_extent();
     let lp = f.layout(Var::P);
     out.iter_mut().for_each(|v| *v = f32::NAN);
-    let k1 = geo.nz / 2;
-    let k0 = k1.saturating_sub(1);
+    // the two cells on either side of z = 0: on a half grid, the first cell and its image
+    let (k0, k1) = if geo.mirror_z { (0, 0) } else { (geo.nz / 2 - 1, geo.nz / 2) };
     for (c, col) in lp.columns.iter().enumerate() {
         let a = cell_velocity(f, c as u32, k0);
         let b = cell_velocity(f, c as u32, k1);

@@ -46,6 +46,10 @@
 //! * free-slip (symmetry) planes at the x ends of the rows ([`Geometry::free_slip_x`]):
 //!   `u = 0` (a `Fixed` normal face), `∂v/∂x = ∂w/∂x = 0` (`selfc = +1`, no quadratic
 //!   closure). A body between two such planes sees its mirror images.
+//! * a mirror plane at the low z end ([`Geometry::mirror_z`]): the grid is the upper half of a
+//!   flow symmetric about `z = origin_z`; `w = 0` there (its `Fixed` slot), u and v take the
+//!   image `+q_1` (`zselfc[0] = +1`, no closure), and the advection stencils read the mirror
+//!   images of the values beyond it, so the half grid reproduces the full one.
 
 use crate::error::{Error, Result};
 
@@ -77,6 +81,9 @@ pub struct Geometry {
     pub z_wall_velocity: [[f64; 2]; 2],
     /// The x ends of the rows are free-slip (symmetry) planes instead of no-slip walls.
     pub free_slip_x: bool,
+    /// The low z plane (`z = origin_z`) is a mirror-symmetry plane instead of a wall: the grid
+    /// holds the upper half of a flow symmetric about it (`w = 0`, `∂u/∂z = ∂v/∂z = ∂p/∂z = 0`).
+    pub mirror_z: bool,
 }
 
 impl Geometry {
@@ -133,6 +140,7 @@ impl Geometry {
             origin: self.origin,
             z_wall_velocity: self.z_wall_velocity,
             free_slip_x: self.free_slip_x,
+            mirror_z: self.mirror_z,
         })
     }
 
@@ -227,15 +235,19 @@ pub struct Layout {
     /// Per y-index (row or face row): first i, one-past-last i, first column.
     row_index: Vec<(i32, i32, usize)>,
     pub periodic_y: bool,
-    /// z boundary coefficient for cell-type-in-z variables (−1 no-slip, +1 Neumann).
-    pub zselfc: f64,
+    /// z boundary coefficient for cell-type-in-z variables on the low and the high z boundary
+    /// (−1 no-slip, +1 Neumann: p everywhere, u and v on a mirror plane).
+    pub zselfc: [f64; 2],
     /// Wall value of this variable on the low and high z walls (tangential wall velocity for
     /// u and v, 0 for p and w): the image is `zselfc · q_1 + (1 − zselfc) · zwall`.
     pub zwall: [f64; 2],
     /// Indices of the columns with status `Unknown`.
     pub unknown: Vec<u32>,
-    /// Second-order no-slip closure on the z walls (operator only).
-    pub zquad: bool,
+    /// Second-order no-slip closure on the low and the high z wall (operator only).
+    pub zquad: [bool; 2],
+    /// The low z boundary is a mirror plane ([`Geometry::mirror_z`]): values beyond it are the
+    /// mirror images `q(−k−1) = q(k)` of cell-type variables and `w(−k) = −w(k)`.
+    pub zmirror: bool,
 }
 
 impl Layout {
@@ -366,14 +378,22 @@ impl Layout {
             columns: Vec::with_capacity(cols.len()),
             row_index,
             periodic_y: geo.periodic_y,
-            zselfc: if var.is_velocity() { -1.0 } else { 1.0 },
+            zselfc: match (var.is_velocity(), geo.mirror_z) {
+                (false, _) => [1.0; 2],
+                (true, false) => [-1.0; 2],
+                (true, true) => [1.0, -1.0],
+            },
             zwall: match var {
                 Var::U => [geo.z_wall_velocity[0][0], geo.z_wall_velocity[1][0]],
                 Var::V => [geo.z_wall_velocity[0][1], geo.z_wall_velocity[1][1]],
                 Var::P | Var::W => [0.0; 2],
             },
             unknown: Vec::new(),
-            zquad: quad && var.is_velocity() && var != Var::W && geo.nz >= 2,
+            zquad: {
+                let q = quad && var.is_velocity() && var != Var::W && geo.nz >= 2;
+                [q && !geo.mirror_z, q]
+            },
+            zmirror: geo.mirror_z,
         };
         // 2. neighbour descriptors
         let mut descr = Vec::with_capacity(cols.len());
@@ -466,7 +486,7 @@ impl Layout {
     /// given the value `q1` of the slot next to the wall.
     #[inline(always)]
     pub fn z_image(&self, side: usize, q1: f64) -> f64 {
-        self.zselfc * q1 + (1.0 - self.zselfc) * self.zwall[side]
+        self.zselfc[side] * q1 + (1.0 - self.zselfc[side]) * self.zwall[side]
     }
     /// Whether either z wall of this variable has a nonzero wall value.
     pub fn has_moving_walls(&self) -> bool {

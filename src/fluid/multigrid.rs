@@ -171,12 +171,12 @@ impl Multigrid {
             if k > 0 {
                 push(base + k - 1, 1.0);
             } else {
-                sc += lay.zselfc;
+                sc += lay.zselfc[0];
             }
             if k + 1 < lay.nzv {
                 push(base + k + 1, 1.0);
             } else {
-                sc += lay.zselfc;
+                sc += lay.zselfc[1];
             }
             out.push((row, (6.0 - sc_in - sc) * ih2));
             out
@@ -313,8 +313,8 @@ pub fn add_wall_source(l: &Layout, b: &mut [f64]) {
     if l.var == Var::W || !l.var.is_velocity() || !l.has_moving_walls() {
         return;
     }
-    let c = if l.zquad { 8.0 / 3.0 } else { 2.0 } / (l.h * l.h);
-    let (lo, hi) = (c * l.zwall[0], c * l.zwall[1]);
+    let c = |side: usize| if l.zquad[side] { 8.0 / 3.0 } else { 2.0 } / (l.h * l.h);
+    let (lo, hi) = (c(0) * l.zwall[0], c(1) * l.zwall[1]);
     let last = l.nzv - 1;
     for &col in &l.unknown {
         let o = l.base(col);
@@ -377,8 +377,8 @@ fn neighbours(l: &Layout, nb: &Stencil, base: usize, k: usize, get: impl Fn(usiz
         if k > 0 {
             s += get(base + k - 1);
         } else {
-            sc += l.zselfc;
-            if l.zquad {
+            sc += l.zselfc[0];
+            if l.zquad[0] {
                 sc -= 1.0;
                 s += get(base + 1) / 3.0;
             }
@@ -386,8 +386,8 @@ fn neighbours(l: &Layout, nb: &Stencil, base: usize, k: usize, get: impl Fn(usiz
         if k < last {
             s += get(base + k + 1);
         } else {
-            sc += l.zselfc;
-            if l.zquad {
+            sc += l.zselfc[1];
+            if l.zquad[1] {
                 sc -= 1.0;
                 s += get(base + last - 1) / 3.0;
             }
@@ -660,7 +660,7 @@ fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64]) {
                 let b = plane_corners(cl, cx, cc, dx, dy, kn as usize);
                 w[0] * b[0] + w[1] * b[1] + w[2] * b[2] + w[3] * b[3]
             } else {
-                zs * va
+                zs[usize::from(kn >= 0)] * va
             };
             *ok += wz0 * va + wz1 * vb;
         }
@@ -682,6 +682,7 @@ mod tests {
             origin: [0.0; 3],
             z_wall_velocity: [[0.0; 2]; 2],
             free_slip_x: false,
+            mirror_z: false,
         }
     }
 

@@ -77,6 +77,13 @@ fn zline(l: &Layout, x: &[f64], base: usize, k: usize) -> [Option<f64>; 5] {
     let get = |kk: i64| -> Option<f64> {
         if kk >= 0 && kk < n {
             Some(x[base + kk as usize])
+        } else if l.zmirror && kk < 0 {
+            // mirror images below the symmetry plane: q(−k−1) = q(k), w(−k) = −w(k)
+            if l.var == Var::W {
+                (-kk < n).then(|| -x[base + (-kk) as usize])
+            } else {
+                (-kk - 1 < n).then(|| x[base + (-kk - 1) as usize])
+            }
         } else if l.var != Var::W && kk == -1 {
             // image across the wall half a cell away (2 U_w − q_1 for a moving wall)
             Some(l.z_image(0, x[base]))
@@ -96,7 +103,7 @@ fn flux_diff(q: &[Option<f64>; 5], t_lo: f64, t_hi: f64) -> f64 {
     let q0 = q[2].unwrap_or(0.0);
     let qm = q[1].unwrap_or(0.0);
     let qp = q[3].unwrap_or(0.0);
-    face_flux(t_hi, q[1], q0, qp, q[4]) - face_flux(t_lo, q[0], qm, q0, Some(q0))
+    face_flux(t_hi, q[1], q0, qp, q[4]) - face_flux(t_lo, q[0], qm, q0, q[3])
 }
 
 /// `out_a = N(u_a)` on the unknown slots of each velocity component `a`.

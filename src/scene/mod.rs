@@ -14,6 +14,10 @@
 //! * `shear` — the shear box ([`shear`]): periodic in y, walls at `z = ∓Lz/2` moving at
 //!   `v = ∓U_w`, free-slip planes at `x = ∓Lx/2`, centred at the origin; undisturbed flow
 //!   `v = γ̇ z`, `γ̇ = 2 U_w/Lz`, no flux hold.
+//!
+//! The ducts are symmetric about `z = 0`; [`upper_half`] keeps the half `z > 0` with a mirror
+//! plane at `z = 0` (`geometry.mirror_z`), for half the fluid cost when the capsules are centred
+//! on the mid-plane (their membranes stay whole; see [`crate::coupling`]).
 
 pub mod profile;
 pub mod shear;
@@ -39,6 +43,7 @@ pub fn duct_geometry(n: usize, len: f64) -> Geometry {
         origin: [-W / 2.0, 0.0, -W / 2.0],
         z_wall_velocity: [[0.0; 2]; 2],
         free_slip_x: false,
+        mirror_z: false,
     }
 }
 
@@ -58,5 +63,21 @@ pub fn corner_geometry(n: usize, l_in: f64, l_out: f64) -> Geometry {
         origin: [-W / 2.0, -W / 2.0 - l_in, -W / 2.0],
         z_wall_velocity: [[0.0; 2]; 2],
         free_slip_x: false,
+        mirror_z: false,
     }
+}
+
+/// The upper half `z > 0` of a geometry symmetric about its mid-plane `z = 0` (the ducts), with
+/// a mirror plane at `z = 0` ([`Geometry::mirror_z`]); `None` when `nz` is odd (the mid-plane
+/// must be a face plane) or the geometry is not centred on `z = 0`.
+pub fn upper_half(geo: &Geometry) -> Option<Geometry> {
+    let centred = (geo.origin[2] + 0.5 * geo.nz as f64 * geo.h).abs() < 1e-9 * geo.h;
+    if !geo.nz.is_multiple_of(2) || !centred || geo.mirror_z || geo.z_wall_velocity != [[0.0; 2]; 2] {
+        return None;
+    }
+    let mut g = geo.clone();
+    g.nz /= 2;
+    g.origin[2] = 0.0;
+    g.mirror_z = true;
+    Some(g)
 }

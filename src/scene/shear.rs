@@ -57,6 +57,7 @@ pub fn shear_geometry(nz: usize, lz: f64, lx: f64, ly: f64, wall_speed: f64) -> 
         origin: [-0.5 * nx as f64 * h, -0.5 * ny as f64 * h, -0.5 * lz],
         z_wall_velocity: [[0.0, -wall_speed], [0.0, wall_speed]],
         free_slip_x: true,
+        mirror_z: false,
     }
 }
 

@@ -35,8 +35,8 @@ pub fn wall_quads(geo: &Geometry) -> Vec<Quad> {
         if !r.outlet && !geo.free_slip_x {
             q.push([[x(r.x1), y(a), z0], [x(r.x1), y(b), z0], [x(r.x1), y(b), z1], [x(r.x1), y(a), z1]]);
         }
-        // z walls
-        for z in [z0, z1] {
+        // z walls (a mirror plane is not one)
+        for z in [z0, z1].into_iter().skip(usize::from(geo.mirror_z)) {
             q.push([[x(r.x0), y(a), z], [x(r.x1), y(a), z], [x(r.x1), y(b), z], [x(r.x0), y(b), z]]);
         }
     }
@@ -81,12 +81,14 @@ pub const WALL_SEARCH_CELLS: i32 = 16;
 /// Distance (a) from a point inside the fluid to the nearest no-slip wall of `geo`: the z walls
 /// and the solid parts of the rows (the x ends of each row, the rows beyond a closed y end).
 /// Open boundaries — the inflow plane, the outflow ends of rows, periodic ends, free-slip x
-/// planes — are not walls. Exact whenever the nearest wall lies within [`WALL_SEARCH_CELLS`]
+/// planes, a mirror z plane (whose image wall below it counts) — are not walls. Exact whenever the nearest wall lies within [`WALL_SEARCH_CELLS`]
 /// rows (always in the ducts: the z walls and the point's own row are at most W/2 away).
 pub fn wall_distance(geo: &Geometry, p: [f64; 3]) -> f64 {
     let h = geo.h;
     let [ox, oy, oz] = geo.origin;
     let (z0, z1) = (oz, oz + geo.nz as f64 * h);
+    // on a half grid the low wall is the mirror image of the high one
+    let z0 = if geo.mirror_z { 2.0 * oz - z1 } else { z0 };
     let mut best = (p[2] - z0).min(z1 - p[2]);
     if geo.free_slip_x {
         // the shear box: periodic in y, free-slip in x — only the z walls are walls

@@ -156,17 +156,19 @@ impl Simulation {
         let geo = case.geometry();
         let n = &case.numerics;
         let periodic = case.geometry.kind == GeometryKind::Duct;
+        // the flux through the duct's cross-section (the half of it on a half grid)
+        let flux = if geo.mirror_z { 0.5 * W * W } else { W * W };
         let cfg = FluidConfig {
             re_a: case.re_a(),
             visc_tol: n.visc_tol,
             div_tol: n.div_tol,
             max_cycles: n.max_cycles,
-            flux_target: periodic.then_some(W * W),
+            flux_target: periodic.then_some(flux),
         };
         let prof = DuctProfile::new(W);
         let inflow = |x: f64, z: f64| prof.velocity(x, z);
         let has_inlet = case.geometry.kind == GeometryKind::Corner;
-        let mut fluid = Fluid::new(geo, cfg, has_inlet.then_some((&inflow as &dyn Fn(f64, f64) -> f64, W * W)))?;
+        let mut fluid = Fluid::new(geo, cfg, has_inlet.then_some((&inflow as &dyn Fn(f64, f64) -> f64, flux)))?;
         match (n.initial, case.geometry.kind) {
             (Initial::Rest, _) => fluid.set_velocity(|_, _| 0.0),
             (Initial::Developed, GeometryKind::Duct) => {
