@@ -437,6 +437,10 @@ fn run(
         if let Some(d) = r.spacing {
             metadata.insert("release_spacing".into(), d.to_string());
         }
+        if let Some(t) = r.prerelax {
+            metadata.insert("release_prerelax".into(), t.to_string());
+            metadata.insert("release_prerelax_length".into(), r.prerelax_length.to_string());
+        }
     }
     let mcap_sink = McapSink::create(&mcap_path, metadata)?;
     let mut rerun = rerun;
@@ -460,7 +464,6 @@ fn run(
         "capsule-view: case {} — {} fluid cells ({} across), Re = {}, t_end = {}",
         case.name, resolved.cells, resolved.n_across, case.physics.re, case.stop.t_end
     );
-    let mut sim = Simulation::from_case(case)?;
     let tty = std::io::stderr().is_terminal() && !plain;
     let bar = if tty {
         let pb = indicatif::ProgressBar::new((case.stop.t_end * 1000.0).ceil() as u64);
@@ -490,6 +493,11 @@ fn run(
             }
         }
     };
+    if let Some(t) = case.release.as_ref().and_then(|r| r.prerelax) {
+        let len = case.release.as_ref().map(|r| r.prerelax_length).unwrap_or_default();
+        eprintln!("  pre-relaxing the capsule in a periodic duct of length {len} a to t = {t} a/U0");
+    }
+    let mut sim = Simulation::from_case_reporting(case, &mut report)?;
     let result = sim.run(&mut rec, &mut report);
     if let Some(b) = &bar {
         b.finish_and_clear();

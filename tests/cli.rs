@@ -233,6 +233,22 @@ fn invalid_release_sections_name_the_field() {
             ),
             "release",
         ),
+        // pre-relaxation: one capsule only, a window that fits the arm, a positive time
+        (base.replace("distance = 6.0", "distance = 6.0\ncount = 2\nspacing = 1.0\nprerelax = 5.0"), "release.prerelax"),
+        (base.replace("distance = 6.0", "distance = 6.0\nprerelax = -1.0"), "release.prerelax"),
+        (base.replace("distance = 6.0", "distance = 6.0\nprerelax = 5.0"), "release.distance"),
+        (base.replace("distance = 6.0", "distance = 6.0\nprerelax_length = 8.0"), "release.prerelax_length"),
+        // the mirror plane: centred capsules, ducts only
+        (
+            base.replace("kind = \"corner\"\ninlet_length = 12.0\noutlet_length = 9.0", "kind = \"duct\"\nlength = 8.0\nmirror_z = true")
+                .replace("[release]\ndistance = 6.0\n", "")
+                .replace("ca = 0.1", "ca = 0.1\nposition = [0.0, 4.0, 0.2]"),
+            "capsule.position[2]",
+        ),
+        (
+            "name = \"bad\"\n[physics]\nre = 1.0\n[geometry]\nkind = \"shear\"\ngap = 8.0\nwidth = 8.0\nlength = 8.0\nmirror_z = true\n[stop]\nt_end = 1.0\n".to_string(),
+            "geometry.mirror_z",
+        ),
     ];
     for (i, (text, field)) in cases.iter().enumerate() {
         let p = tmp(&format!("badrel{i}.toml"));

@@ -162,3 +162,47 @@ fn pair_release_and_outlet_removal() {
     assert_eq!(count.v.iter().copied().fold(0.0, f64::max), 2.0);
     assert_eq!(count.last(), Some(0.0));
 }
+
+/// Pre-relaxed release: the capsule and the flow around it come from a periodic duct run. At
+/// the start of the corner run the capsule has the duct capsule's shape, sits within h/2 of the
+/// release point, and sees the same node velocities as in the duct (the copied flow), to the
+/// projection of the window's edges.
+#[test]
+fn prerelaxed_release_continues_the_duct_run() {
+    use capsule_view::sim::prerelax;
+    let text = corner_case("corner_prerelax_ci", 50.0, 0.15, 7.0, 6.0, 1, 0.0)
+        .replace("count = 1", "count = 1\nprerelax = 1.0")
+        .replace("inlet_length = 13", "inlet_length = 14")
+        .replace("[geometry]", "[geometry]\nmirror_z = true");
+    let case = common::case(&text);
+    let r = case.release.clone().unwrap();
+    let mut duct = prerelax::relax(&case, &r, 1.0, &mut |_| {}).unwrap();
+    let dcap = &mut duct.capsules[0];
+    dcap.interpolate(&duct.fluid).unwrap();
+    let (u_duct, s_duct) = (dcap.vel.clone(), dcap.scalars().unwrap());
+    let sim = Simulation::from_case(&case).unwrap();
+    let cap = &sim.capsules[0];
+    let s = cap.scalars().unwrap();
+    let h = sim.fluid.geo.h;
+    let y_release = -W / 2.0 - 7.0;
+    println!(
+        "duct at t = 1: A = {}, V = {}; corner at t = 0: A = {}, centroid y = {} (release {y_release})",
+        s_duct.reduced_area, s_duct.speed, s.reduced_area, s.centroid[1]
+    );
+    assert!((s.reduced_area - s_duct.reduced_area).abs() < 1e-12, "same shape");
+    assert!(s.reduced_area > 1.01, "deformed by the duct run: A = {}", s.reduced_area);
+    assert!((s.centroid[1] - y_release).abs() <= 0.5 * h + 1e-12);
+    assert!(s.centroid[0].abs() < 1e-9 && s.centroid[2].abs() < 1e-12);
+    let vmax = u_duct.iter().map(|v| v.norm()).fold(0.0f64, f64::max);
+    let du = u_duct.iter().zip(&cap.vel).map(|(a, b)| (a - b).norm()).fold(0.0f64, f64::max);
+    println!("node velocities: max difference {du:e} (max speed {vmax:.4})");
+    assert!(du < 2e-3 * vmax, "node velocities differ by {du:e}");
+    // the same shape in the undisturbed flow (a sphere's release) sees very different velocities
+    let plain = Simulation::from_case(&common::case(&text.replace("prerelax = 1.0", ""))).unwrap();
+    let mut bare = cap.clone();
+    bare.transplant(0, nalgebra::Vector3::zeros(), &plain.fluid).unwrap();
+    bare.interpolate(&plain.fluid).unwrap();
+    let du_bare = u_duct.iter().zip(&bare.vel).map(|(a, b)| (a - b).norm()).fold(0.0f64, f64::max);
+    println!("in the undisturbed flow instead: max difference {du_bare:e}");
+    assert!(du_bare > 10.0 * du, "the copied flow matters: {du_bare:e} vs {du:e}");
+}

@@ -111,6 +111,7 @@ pub struct CapsuleScalars {
 }
 
 /// A capsule: mesh, current positions, forces and the cached coupling stencils.
+#[derive(Clone)]
 pub struct Capsule {
     pub id: usize,
     pub params: CapsuleParams,
@@ -191,6 +192,19 @@ impl Capsule {
         };
         c.near_wall = c.stencils.update(fluid, &c.x)?;
         Ok(c)
+    }
+
+    /// Move the capsule rigidly by `shift` into another scene's `fluid`, as capsule `id`: the
+    /// membrane keeps its shape, its reference state and its initial volume V0; the velocity
+    /// history restarts (the next step is a first-order one, as after a release).
+    pub fn transplant(&mut self, id: usize, shift: Vector3<f64>, fluid: &Fluid) -> Result<()> {
+        self.id = id;
+        self.x.iter_mut().for_each(|p| *p += shift);
+        self.vel.iter_mut().chain(self.vel_old.iter_mut()).for_each(|v| *v = Vector3::zeros());
+        self.dt_old = None;
+        self.stencils = Stencils::new(self.x.len());
+        self.near_wall = self.stencils.update(fluid, &self.x)?;
+        Ok(())
     }
 
     /// Stage: node velocities `U^n` from the fluid (stencils at the current positions).

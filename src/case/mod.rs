@@ -50,6 +50,16 @@ pub struct ReleaseSpec {
     /// d0: the gap parameter of the protocol (release when the previous centroid has moved
     /// 2(1 + d0)); required when count > 1.
     pub spacing: Option<f64>,
+    /// Pre-relaxed release (single capsule): run a periodic straight duct with the capsule for
+    /// this long (a/U0) first, then insert its shape and the flow around it at the release point.
+    pub prerelax: Option<f64>,
+    /// Periodic length (a) of that duct; the flow is copied over this length around the capsule.
+    #[serde(default = "default_prerelax_length")]
+    pub prerelax_length: f64,
+}
+
+fn default_prerelax_length() -> f64 {
+    12.0
 }
 
 fn default_count() -> usize {
@@ -401,6 +411,32 @@ impl ReleaseSpec {
                 ))
             }
             (_, Some(d)) => range("release.spacing", d, 0.0, false, 100.0, "0 < spacing ≤ 100 (d0, a)")?,
+        }
+        if let Some(t) = self.prerelax {
+            range("release.prerelax", t, 0.0, false, 200.0, "0 < prerelax ≤ 200 (a/U0 of the periodic duct run)")?;
+            if self.count != 1 {
+                return Err(Error::case(
+                    "release.prerelax",
+                    t,
+                    "only with count = 1 (later capsules would be inserted into a flow the first one has disturbed)",
+                ));
+            }
+            whole("release.prerelax_length", self.prerelax_length, 2.0 * W, 60.0)?;
+            // the copied window [y − L/2, y + L/2] must lie in the primary arm, clear of the
+            // inlet plane and of the corner
+            let half = 0.5 * self.prerelax_length + 0.5;
+            if self.distance < half || l_in - self.distance < half {
+                return Err(Error::case(
+                    "release.distance",
+                    self.distance,
+                    format!(
+                        "with release.prerelax: prerelax_length/2 + 0.5 = {half} ≤ distance ≤ geometry.inlet_length − {half} = {} (a; the copied flow window stays in the primary arm)",
+                        l_in - half
+                    ),
+                ));
+            }
+        } else if self.prerelax_length != default_prerelax_length() {
+            return Err(Error::case("release.prerelax_length", self.prerelax_length, "only with release.prerelax"));
         }
         Ok(())
     }

@@ -25,6 +25,9 @@
 //! been released, the next one is released at the same point as soon as the volume centroid of
 //! the last one released has moved `2(1 + d0)` from it. Capsule ids count releases (0, 1, …).
 //! The run ends when the last capsule has been removed ([`StopReason::AllExited`]) or at t_end.
+//! The step of a release is always an output step, so each capsule's first logged sample is
+//! its release state. With `release.prerelax`, capsule 0 and the flow around it come from a
+//! periodic duct run instead ([`prerelax`]).
 //!
 //! Forces are explicit (evaluated at X^n and held over the step), so the membrane limits bound
 //! Δt. The σ2 reported with an output step is that of step 2 (positions X^n), the shape that of
@@ -39,6 +42,8 @@ use crate::fluid::{slot_position, Fluid, FluidConfig};
 use crate::record::{MeshFrame, Observer};
 use crate::scene::{profile::DuctProfile, walls::wall_distance, W};
 use std::time::Instant;
+
+pub mod prerelax;
 
 /// Why a run ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -153,6 +158,12 @@ pub struct Simulation {
 impl Simulation {
     /// Build the solver and the initial state of a validated case.
     pub fn from_case(case: &Case) -> Result<Simulation> {
+        Simulation::from_case_reporting(case, &mut |_| {})
+    }
+
+    /// [`Simulation::from_case`]; `progress` sees the steps of a pre-relaxation run
+    /// (`release.prerelax`, [`prerelax`]), if any.
+    pub fn from_case_reporting(case: &Case, progress: &mut dyn FnMut(&Progress)) -> Result<Simulation> {
         let geo = case.geometry();
         let n = &case.numerics;
         let periodic = case.geometry.kind == GeometryKind::Duct;
@@ -169,25 +180,44 @@ impl Simulation {
         let inflow = |x: f64, z: f64| prof.velocity(x, z);
         let has_inlet = case.geometry.kind == GeometryKind::Corner;
         let mut fluid = Fluid::new(geo, cfg, has_inlet.then_some((&inflow as &dyn Fn(f64, f64) -> f64, flux)))?;
-        match (n.initial, case.geometry.kind) {
-            (Initial::Rest, _) => fluid.set_velocity(|_, _| 0.0),
-            (Initial::Developed, GeometryKind::Duct) => {
-                fluid.set_velocity(|a, x| if a == 1 { prof.velocity(x[0], x[2]) } else { 0.0 })
-            }
-            (Initial::Developed, GeometryKind::Shear) => {
-                let g = fluid.geo.clone();
-                fluid.set_velocity(|a, x| crate::scene::shear::couette_velocity(&g, x)[a])
-            }
-            (Initial::Developed, GeometryKind::Corner) => fluid.set_velocity(|a, x| {
-                let half = W / 2.0;
-                if a == 1 && x[1] < -half {
-                    prof.velocity(x[0], x[2])
-                } else if a == 0 && x[0] > half {
-                    prof.velocity(x[1], x[2])
-                } else {
-                    0.0
+        let g = fluid.geo.clone();
+        let initial = |a: usize, x: [f64; 3]| -> f64 {
+            match (n.initial, case.geometry.kind) {
+                (Initial::Rest, _) => 0.0,
+                (Initial::Developed, GeometryKind::Duct) => {
+                    if a == 1 {
+                        prof.velocity(x[0], x[2])
+                    } else {
+                        0.0
+                    }
                 }
-            }),
+                (Initial::Developed, GeometryKind::Shear) => crate::scene::shear::couette_velocity(&g, x)[a],
+                (Initial::Developed, GeometryKind::Corner) => {
+                    let half = W / 2.0;
+                    if a == 1 && x[1] < -half {
+                        prof.velocity(x[0], x[2])
+                    } else if a == 0 && x[0] > half {
+                        prof.velocity(x[1], x[2])
+                    } else {
+                        0.0
+                    }
+                }
+            }
+        };
+        // pre-relaxed release: the capsule and the flow around it from a periodic duct run
+        let mut relaxed = None;
+        if let (Some(r), Some(_)) = (&case.release, &case.capsule) {
+            if let Some(t) = r.prerelax {
+                let mut duct = prerelax::relax(case, r, t, progress)?;
+                let centre = r.centre();
+                let shift = prerelax::axial_shift(&duct, centre[1])?;
+                let c = duct.capsules.first().map(|c| c.scalars()).transpose()?.map(|s| s.centroid[1]).unwrap_or(0.0);
+                fluid.set_velocity(prerelax::window_velocity(&duct.fluid, c, shift, r.prerelax_length, &initial));
+                relaxed = Some(prerelax::take_capsule(&mut duct, shift, &fluid)?);
+            }
+        }
+        if relaxed.is_none() {
+            fluid.set_velocity(initial);
         }
         let (w, h) = slice_size(&fluid.geo);
         let mut capsules = Vec::new();
@@ -197,7 +227,12 @@ impl Simulation {
                 Some(r) => r.centre(),
                 None => c.position.ok_or_else(|| Error::case("capsule.position", "missing", "[x, y, z] in a"))?,
             };
-            capsules.push(new_capsule(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid, n)?);
+            match relaxed {
+                Some(cap) => capsules.push(cap),
+                None => {
+                    capsules.push(new_capsule(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid, n)?)
+                }
+            }
             if let Some(r) = &case.release {
                 let g = &fluid.geo;
                 let x1 = g.rows.iter().filter(|r| r.outlet).map(|r| r.x1).max().unwrap_or(0);
@@ -498,7 +533,10 @@ impl Simulation {
         self.emit_capsule_scalars(obs)?;
         let stop = loop {
             let dt = self.next_dt(t_end);
+            let released_before = self.release.as_ref().map(|r| r.released);
             self.step(dt)?;
+            // a release is always an output step: each capsule's first sample is its release state
+            let released = self.release.as_ref().map(|r| r.released) != released_before;
             self.check_stability()?;
             for id in std::mem::take(&mut self.removed) {
                 obs.capsule_removed(self.fluid.steps, self.fluid.time, id)?;
@@ -507,7 +545,7 @@ impl Simulation {
             let step = f.steps;
             let done_time = f.time >= t_end * (1.0 - 1e-12);
             let mut steady = false;
-            if step.is_multiple_of(every) || done_time || self.all_exited() {
+            if step.is_multiple_of(every) || done_time || released || self.all_exited() {
                 let mut s = diagnostics::fluid_scalars(f);
                 s.dt_limit = self.dt_limit.code();
                 obs.scalars(step, f.time, &s)?;

@@ -1,0 +1,133 @@
+//! Pre-relaxed release (corner scene, `release.prerelax = T`): the capsule and the flow around
+//! it come from a short periodic straight-duct run instead of a sphere in the undisturbed flow.
+//!
+//! 1. A periodic duct of length L (`release.prerelax_length`, default 12 a) with the same
+//!    cross-section, grid, Re, capsule and numerics (and mirror plane) runs for T a/U0 from a
+//!    sphere at (0, L/2, 0) in the developed flow.
+//! 2. The capsule is moved rigidly along the axis by `s`, the whole number of cells closest to
+//!    `y_r − y_d` (y_r the release centroid, y_d the duct capsule's volume centroid): it lands
+//!    within h/2 of the release point, and every face of the duct grid lands on a face of the
+//!    corner grid. Its shape, reference state and V0 are kept.
+//! 3. The corner's initial flow takes the duct's velocity over the window `|y − (y_d + s)| < L/2`
+//!    (one whole period of the duct, `u_corner(x) = u_duct(x − s)` with the periodic wrap), the
+//!    developed arm profiles elsewhere, and is projected onto divergence-free fields (p = 0).
+//!
+//! The primary arm's flow far from the capsule is the developed profile in both scenes, so the
+//! window's edges carry only the capsule's far-field disturbance at L/2.
+
+use super::Simulation;
+use crate::capsule::Capsule;
+use crate::case::{Case, GeometryKind, GeometrySpec, ReleaseSpec};
+use crate::error::{Error, Result};
+use crate::fluid::grid::Var;
+use crate::fluid::{slot_position, Fluid};
+use crate::record::Observer;
+use nalgebra::Vector3;
+
+/// The periodic duct case that pre-relaxes the capsule of corner case `case`.
+pub fn duct_case(case: &Case, r: &ReleaseSpec, t: f64) -> Result<Case> {
+    let mut d = case.clone();
+    let len = r.prerelax_length;
+    d.name = format!("{}_prerelax", case.name);
+    d.geometry = GeometrySpec {
+        kind: GeometryKind::Duct,
+        length: Some(len),
+        inlet_length: None,
+        outlet_length: None,
+        gap: None,
+        width: None,
+        mirror_z: case.geometry.mirror_z,
+    };
+    d.release = None;
+    let cap = d.capsule.as_mut().ok_or_else(|| Error::case("capsule", "missing", "a [capsule] section"))?;
+    cap.position = Some([0.0, 0.5 * len, 0.0]);
+    d.stop.t_end = t;
+    d.stop.steady_tol = None;
+    d.validate()?;
+    Ok(d)
+}
+
+/// An observer that keeps nothing (the duct run's outputs are not part of the recording).
+struct Discard;
+
+impl Observer for Discard {
+    fn wants_slices(&self) -> bool {
+        false
+    }
+    fn scalars(&mut self, _: u64, _: f64, _: &crate::diagnostics::FluidScalars) -> Result<()> {
+        Ok(())
+    }
+    fn slice(&mut self, _: u64, _: f64, _: usize, _: usize, _: &[f32]) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Run the duct of [`duct_case`]; `progress` sees its steps.
+pub fn relax(case: &Case, r: &ReleaseSpec, t: f64, progress: &mut dyn FnMut(&super::Progress)) -> Result<Simulation> {
+    let d = duct_case(case, r, t)?;
+    let mut sim = Simulation::from_case(&d)?;
+    sim.run(&mut Discard, progress)?;
+    Ok(sim)
+}
+
+/// The whole-cell axial shift that brings the duct capsule's centroid nearest to `release_y`.
+pub fn axial_shift(duct: &Simulation, release_y: f64) -> Result<f64> {
+    let cap = duct.capsules.first().ok_or_else(|| Error::Geometry("pre-relaxation lost its capsule".into()))?;
+    let c = cap.scalars()?.centroid;
+    let h = duct.fluid.geo.h;
+    Ok(((release_y - c[1]) / h).round() * h)
+}
+
+/// The duct's velocity component `a` at physical position `p` (a face position of the same
+/// grid, periodic in y); `None` where no face of the duct grid lies there.
+fn duct_value(duct: &Fluid, a: usize, p: [f64; 3]) -> Option<f64> {
+    let var = [Var::U, Var::V, Var::W][a];
+    let l = duct.layout(var);
+    let g = &duct.geo;
+    let idx = |d: usize| -> Option<i64> {
+        let off = if var.node_dir() == Some(d) { 0.0 } else { 0.5 };
+        let t = (p[d] - g.origin[d]) / g.h - off;
+        let r = t.round();
+        ((t - r).abs() < 1e-6).then_some(r as i64)
+    };
+    let (i, j, k) = (idx(0)?, idx(1)?, idx(2)?);
+    let c = l.col_at(i32::try_from(i).ok()?, i32::try_from(j).ok()?)?;
+    let k = usize::try_from(k).ok().filter(|&k| k < l.nzv)?;
+    debug_assert!({
+        let q = slot_position(g, l, c, k);
+        (q[0] - p[0]).abs() < 1e-9 && (q[2] - p[2]).abs() < 1e-9
+    });
+    Some(duct.vel[a][l.base(c) + k])
+}
+
+/// Velocity of the corner's initial flow at a face position: the duct's over the window around
+/// the shifted capsule, `base` elsewhere.
+pub fn window_velocity<'a>(
+    duct: &'a Fluid,
+    centre_y: f64,
+    shift: f64,
+    len: f64,
+    base: &'a dyn Fn(usize, [f64; 3]) -> f64,
+) -> impl Fn(usize, [f64; 3]) -> f64 + 'a {
+    let ly = duct.geo.ny() as f64 * duct.geo.h;
+    move |a, p| {
+        let rel = p[1] - (centre_y + shift);
+        if rel.abs() < 0.5 * len {
+            let yd = (p[1] - shift - duct.geo.origin[1]).rem_euclid(ly) + duct.geo.origin[1];
+            if let Some(v) = duct_value(duct, a, [p[0], yd, p[2]]) {
+                return v;
+            }
+        }
+        base(a, p)
+    }
+}
+
+/// Take the duct's capsule as capsule 0 of the corner scene, moved by `shift` along y.
+pub fn take_capsule(duct: &mut Simulation, shift: f64, corner: &Fluid) -> Result<Capsule> {
+    if duct.capsules.is_empty() {
+        return Err(Error::Geometry("pre-relaxation lost its capsule".into()));
+    }
+    let mut cap = duct.capsules.remove(0);
+    cap.transplant(0, Vector3::new(0.0, shift, 0.0), corner)?;
+    Ok(cap)
+}
