@@ -191,13 +191,21 @@ fn dispatch(cli: Cli) -> Result<()> {
                     cap.ca, cap.law, cap.bending, cap.kappa0, cap.mesh_level, edge / r.h
                 );
                 match (&c.release, cap.position) {
-                    (Some(rel), _) => out!(
-                        "  release               {} capsule(s) at {:?} a (Dc = {} a before the corner entrance), next one after a centroid travel of {} a; removed 2 a before the outlet",
-                        rel.count,
-                        rel.centre(),
-                        rel.distance,
-                        rel.release_travel()
-                    ),
+                    (Some(rel), _) => {
+                        out!(
+                            "  release               {} capsule(s) at {:?} a (Dc = {} a before the corner entrance), next one after a centroid travel of {} a; removed 2 a before the outlet",
+                            rel.count,
+                            rel.centre(),
+                            rel.distance,
+                            rel.release_travel()
+                        );
+                        if let Some(t) = rel.prerelax {
+                            out!(
+                                "  pre-relaxation        capsule and flow from a periodic duct of length {0} a run for {t} a/U0 (copied over {0} a around the release point)",
+                                rel.prerelax_length
+                            );
+                        }
+                    }
                     (None, Some(p)) => out!("  capsule centre        {p:?} a"),
                     (None, None) => {}
                 }

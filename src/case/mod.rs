@@ -749,6 +749,12 @@ impl std::fmt::Display for Resolved {
         let (x0, x1) = g.x_extent();
         writeln!(f, "  cells across (z)      {} (h = {:.6} a)", self.n_across, self.h)?;
         writeln!(f, "  grid (x × y × z)      {} × {} × {} cells (bounding box)", x1 - x0, g.ny(), g.nz)?;
+        if g.mirror_z {
+            writeln!(
+                f,
+                "  mirror plane          z = 0: the half z > 0 is solved (geometry.mirror_z), membranes whole"
+            )?;
+        }
         writeln!(
             f,
             "  fluid cells           {} stored ({:.1}% of the bounding box's {})",
