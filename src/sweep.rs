@@ -66,13 +66,14 @@ pub fn plan(cases: &[PathBuf], out: &Path, over: &Overrides) -> Result<Vec<Job>>
                 format!("unique within a sweep ({} and {} share it)", other.case_path.display(), p.display()),
             ));
         }
-        let stem = out.join(&case.name);
+        // names carry dots (corner_single_ca0.15_re50): append, never `with_extension`
+        let file = |ext: &str| out.join(format!("{}.{ext}", case.name));
         jobs.push(Job {
             case_path: p.clone(),
-            rrd: stem.with_extension("rrd"),
-            mcap: stem.with_extension("mcap"),
-            log: stem.with_extension("log"),
-            done: stem.with_extension("done"),
+            rrd: file("rrd"),
+            mcap: file("mcap"),
+            log: file("log"),
+            done: file("done"),
             case,
         });
     }

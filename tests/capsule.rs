@@ -36,9 +36,11 @@ position = [0.0, 2.0, 0.0]
 /// current of the discretisation. Bound: node speeds below 1e-3 of the load's velocity scale
 /// Eb·25.8/(Ca·a) (the speed an unbalanced load would drive) and a centroid drift below 1e-3 a
 /// after 100 steps.
-#[test]
-fn capsule_at_rest_stays_at_rest() {
-    let case = common::case(&duct_case(0.15, 1.0, 1.0, "initial = \"rest\""));
+/// Max node speed over 100 steps of Δt 0.01 in fluid at rest, centroid drift, the last scalars.
+fn rest_run(capsule_extra: &str) -> (f64, f64, capsule_view::capsule::CapsuleScalars) {
+    let text = duct_case(0.15, 1.0, 1.0, "initial = \"rest\"")
+        .replace("mesh_level = 3", &format!("mesh_level = 3\n{capsule_extra}"));
+    let case = common::case(&text);
     let mut sim = Simulation::from_case(&case).unwrap();
     sim.fluid.cfg.flux_target = None;
     sim.fluid.set_velocity(|_, _| 0.0);
@@ -51,16 +53,26 @@ fn capsule_at_rest_stays_at_rest() {
     }
     let c1 = sim.capsule_scalars().unwrap()[0];
     let drift = (0..3).map(|k| (c1.centroid[k] - c0.centroid[k]).powi(2)).sum::<f64>().sqrt();
+    (max_speed, drift, c1)
+}
+
+#[test]
+fn capsule_at_rest_stays_at_rest() {
     let scale = 0.015 * 25.83 / 0.15;
-    println!(
-        "rest: max node speed {max_speed:.3e} U0 ({:.3e} of the load scale {scale:.3}), centroid drift {drift:.3e} a, volume drift {:.3e}, σ2 max {:.3e}",
-        max_speed / scale,
-        c1.volume_drift,
-        c1.sigma2_max
-    );
-    assert!(max_speed < 1e-3 * scale, "spurious speed {max_speed}");
-    assert!(drift < 1e-3, "centroid drift {drift}");
-    assert!(c1.volume_drift.abs() < 1e-3);
+    // the fitted operator (default) and the energy-based one, whose 12 valence-5 nodes carry an
+    // O(Eb) residual point force on the sphere (docs/validation.md §5): a larger spurious current
+    for (op, bound) in [("fitted", 1e-3), ("energy", 5e-3)] {
+        let (max_speed, drift, c1) = rest_run(&format!("bending_operator = \"{op}\""));
+        println!(
+            "rest, {op} bending: max node speed {max_speed:.3e} U0 ({:.3e} of the load scale {scale:.3}), centroid drift {drift:.3e} a, volume drift {:.3e}, σ2 max {:.3e}",
+            max_speed / scale,
+            c1.volume_drift,
+            c1.sigma2_max
+        );
+        assert!(max_speed < bound * scale, "{op}: spurious speed {max_speed}");
+        assert!(drift < 1e-3, "{op}: centroid drift {drift}");
+        assert!(c1.volume_drift.abs() < 1e-3);
+    }
 }
 
 /// Reduced straight-duct run (16 cells per diameter, 642-node membrane, t = 6): the capsule stays
@@ -84,12 +96,30 @@ fn capsule_in_straight_duct() {
     );
     assert!(s.speed > 1.0 && s.speed < 2.096, "speed {}", s.speed);
     assert!(spread < 0.01 * s.speed, "not settling: spread {spread}");
-    // the icosphere is not mirror-symmetric about x = 0 and z = 0: allow 1e-3 a (h/125)
-    assert!(s.centroid[0].abs() < 1e-3 && s.centroid[2].abs() < 1e-3, "off axis {:?}", s.centroid);
-    assert!(s.velocity[0].abs() < 1e-3 && s.velocity[2].abs() < 1e-3);
+    // flow and icosphere are mirror-symmetric about x = 0 and z = 0: the capsule stays on the
+    // axis to round-off (it drifted off it while the advection scheme was asymmetric,
+    // docs/validation.md §9)
+    assert!(s.centroid[0].abs() < 1e-8 && s.centroid[2].abs() < 1e-8, "off axis {:?}", s.centroid);
+    assert!(s.velocity[0].abs() < 1e-8 && s.velocity[2].abs() < 1e-8);
     assert!(s.volume_drift.abs() < 0.01, "volume drift {}", s.volume_drift);
     assert!(s.axes[0] > 1.0, "elongated along the flow");
     assert_eq!(sim.max_near_wall, 0);
+    // the energy-based bending operator gives the same capsule to the discretisation error
+    let energy = common::case(
+        &duct_case(0.15, 1.0, 6.0, "").replace("mesh_level = 3", "mesh_level = 3\nbending_operator = \"energy\""),
+    );
+    let (_, _, rec_e) = common::run(&energy);
+    let e = rec_e.capsule_memory.unwrap().last().unwrap().2[0];
+    println!(
+        "energy bending: V = {:.5} U0 ({:+.2} %), long axis {:.4}, reduced area {:.4} (fitted {:.4})",
+        e.speed,
+        100.0 * (e.speed / s.speed - 1.0),
+        e.axes[0],
+        e.reduced_area,
+        s.reduced_area
+    );
+    assert!((e.speed / s.speed - 1.0).abs() < 0.01, "V {} vs {}", e.speed, s.speed);
+    assert!((e.reduced_area - s.reduced_area).abs() < 0.01);
 }
 
 /// An explicit membrane step far beyond its limit blows up and is stopped with a diagnosis that

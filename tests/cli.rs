@@ -261,13 +261,14 @@ fn invalid_release_sections_name_the_field() {
 }
 
 /// `sweep` runs two cases two at a time, marks them complete, skips them the second time, and
-/// writes a Slurm array for the same list.
+/// writes a Slurm array for the same list. The names carry dots, as the study's do
+/// (corner_single_ca0.15_re50): each case keeps its own output files.
 #[test]
 fn sweep_runs_skips_and_emits_slurm() {
     let smoke = std::fs::read_to_string("cases/smoke.toml").unwrap().replace("t_end = 3.0", "t_end = 0.3");
     let (a, b) = (tmp("sweep_a.toml"), tmp("sweep_b.toml"));
-    std::fs::write(&a, smoke.replace("name = \"smoke\"", "name = \"sweep_a\"")).unwrap();
-    std::fs::write(&b, smoke.replace("name = \"smoke\"", "name = \"sweep_b\"").replace("re = 50.0", "re = 1.0"))
+    std::fs::write(&a, smoke.replace("name = \"smoke\"", "name = \"sweep_ca0.1_a\"")).unwrap();
+    std::fs::write(&b, smoke.replace("name = \"smoke\"", "name = \"sweep_ca0.1_b\"").replace("re = 50.0", "re = 1.0"))
         .unwrap();
     let out_dir = tmp("sweep_out");
     let go = || bin().arg("sweep").arg(&a).arg(&b).args(["--jobs", "2", "--out"]).arg(&out_dir).output().unwrap();
@@ -275,7 +276,7 @@ fn sweep_runs_skips_and_emits_slurm() {
     let s1 = String::from_utf8_lossy(&first.stdout);
     assert!(first.status.success(), "{s1}{}", String::from_utf8_lossy(&first.stderr));
     assert_eq!(s1.matches("finished in").count(), 2, "{s1}");
-    for n in ["sweep_a", "sweep_b"] {
+    for n in ["sweep_ca0.1_a", "sweep_ca0.1_b"] {
         assert!(out_dir.join(format!("{n}.done")).is_file());
         let log = replay::read(out_dir.join(format!("{n}.mcap"))).unwrap();
         assert!(!log.truncated && log.get("solver/dt").unwrap().v.len() > 3);

@@ -51,6 +51,7 @@
 use crate::coupling::Stencils;
 use crate::error::{Error, Result};
 use crate::fluid::Fluid;
+use crate::membrane::juelicher::Juelicher;
 use crate::membrane::volume::correct_volume;
 use crate::membrane::{geometry, Bending, Curvatures, Elastic, MembraneLaw, Mesh, TriangleState};
 use nalgebra::{Matrix2, Matrix3, Vector3};
@@ -69,6 +70,22 @@ pub struct CapsuleParams {
     pub level: usize,
     /// Curvature stencil of the bending force.
     pub stencil: crate::membrane::bending::Stencil,
+    /// Discrete bending operator.
+    pub operator: BendingOperator,
+}
+
+/// Which discrete bending operator a capsule uses (`capsule.bending_operator`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BendingOperator {
+    /// Curvatures and Δsκ from local fits ([`crate::membrane::bending`], stencil
+    /// `capsule.bending_stencil`): consistent, but blind to mesh-scale undulations.
+    #[default]
+    Fitted,
+    /// The energy-based operator ([`crate::membrane::juelicher`]): the exact gradient of a
+    /// discrete Helfrich energy built from dihedral angles, stiff down to the mesh scale; O(Eb)
+    /// residual point forces at the 12 valence-5 nodes (docs/validation.md §5).
+    Energy,
 }
 
 /// Limits of the health checks.
@@ -130,6 +147,8 @@ pub struct Capsule {
     curv: Curvatures,
     elastic: Elastic,
     bending: Bending,
+    /// The energy-based operator, when `params.operator` asks for it.
+    energy_bending: Option<Juelicher>,
     pub stencils: Stencils,
     pub volume0: f64,
     pub near_wall: usize,
@@ -165,6 +184,9 @@ impl Capsule {
         }
         let elastic = Elastic::new(&mesh)?;
         let bending = Bending::new(params.eb, params.kappa0)?.with_stencil(params.stencil);
+        let energy_bending = (params.operator == BendingOperator::Energy)
+            .then(|| Juelicher::new(params.eb, params.kappa0))
+            .transpose()?;
         let n = mesh.n_nodes();
         let x = mesh.positions.clone();
         let volume0 = geometry::volume(&mesh, &x)?;
@@ -181,6 +203,7 @@ impl Capsule {
             curv: Curvatures::new(n),
             elastic,
             bending,
+            energy_bending,
             stencils: Stencils::new(n),
             volume0,
             near_wall: 0,
@@ -218,9 +241,11 @@ impl Capsule {
         self.elastic.forces_par(&self.params.law, &self.x, &mut self.force, &mut self.triangles)?;
         self.check_triangles(fluid)?;
         if self.params.eb > 0.0 {
-            self.bending
-                .forces_par(&self.mesh, &self.x, &mut self.curv, &mut self.bend_force)
-                .map_err(|e| unstable(fluid, format!("capsule {}: bending failed ({e})", self.id)))?;
+            match self.energy_bending.as_mut() {
+                Some(j) => j.forces(&self.mesh, &self.x, &mut self.bend_force),
+                None => self.bending.forces_par(&self.mesh, &self.x, &mut self.curv, &mut self.bend_force),
+            }
+            .map_err(|e| unstable(fluid, format!("capsule {}: bending failed ({e})", self.id)))?;
             for (f, b) in self.force.iter_mut().zip(&self.bend_force) {
                 *f += b;
             }

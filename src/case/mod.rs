@@ -103,6 +103,10 @@ pub struct CapsuleSpec {
     /// "one-ring" (the study's paraboloid), docs/validation.md §5.
     #[serde(default)]
     pub bending_stencil: crate::membrane::bending::Stencil,
+    /// Bending operator: "fitted" (default; curvature fits with `bending_stencil`) or "energy"
+    /// (the energy-based Jülicher-type operator, stiff at the mesh scale).
+    #[serde(default)]
+    pub bending_operator: crate::capsule::BendingOperator,
     /// Centre of the sphere at release, in a (duct and shear scenes; the corner scene releases
     /// capsules by `[release]`).
     pub position: Option<[f64; 3]>,
@@ -357,6 +361,7 @@ impl CapsuleSpec {
             kappa0: self.kappa0,
             level: self.mesh_level,
             stencil: self.bending_stencil,
+            operator: self.bending_operator,
         })
     }
 }
