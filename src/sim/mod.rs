@@ -210,8 +210,7 @@ impl Simulation {
             if let Some(t) = r.prerelax {
                 let mut duct = prerelax::relax(case, r, t, progress)?;
                 let centre = r.centre();
-                let shift = prerelax::axial_shift(&duct, centre[1])?;
-                let c = duct.capsules.first().map(|c| c.scalars()).transpose()?.map(|s| s.centroid[1]).unwrap_or(0.0);
+                let (c, shift) = prerelax::axial_shift(&duct, centre[1])?;
                 fluid.set_velocity(prerelax::window_velocity(&duct.fluid, c, shift, r.prerelax_length, &initial));
                 relaxed = Some(prerelax::take_capsule(&mut duct, shift, &fluid)?);
             }

@@ -70,12 +70,13 @@ pub fn relax(case: &Case, r: &ReleaseSpec, t: f64, progress: &mut dyn FnMut(&sup
     Ok(sim)
 }
 
-/// The whole-cell axial shift that brings the duct capsule's centroid nearest to `release_y`.
-pub fn axial_shift(duct: &Simulation, release_y: f64) -> Result<f64> {
+/// The duct capsule's centroid y and the whole-cell axial shift that brings it nearest to
+/// `release_y`.
+pub fn axial_shift(duct: &Simulation, release_y: f64) -> Result<(f64, f64)> {
     let cap = duct.capsules.first().ok_or_else(|| Error::Geometry("pre-relaxation lost its capsule".into()))?;
-    let c = cap.scalars()?.centroid;
+    let c = cap.scalars()?.centroid[1];
     let h = duct.fluid.geo.h;
-    Ok(((release_y - c[1]) / h).round() * h)
+    Ok((c, ((release_y - c) / h).round() * h))
 }
 
 /// The duct's velocity component `a` at physical position `p` (a face position of the same
