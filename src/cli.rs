@@ -16,6 +16,7 @@ use capsule_view::record::mcap_sink::McapSink;
 use capsule_view::record::rerun_sink::{RerunSink, Target};
 use capsule_view::record::Recorders;
 use capsule_view::sim::{Progress, Simulation};
+use capsule_view::sweep::{self, Overrides};
 use clap::{Args, Parser, Subcommand};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -132,19 +133,6 @@ struct MembraneBench {
     repeats: usize,
 }
 
-#[derive(Args)]
-struct Overrides {
-    /// Override numerics.cells_per_diameter (4, 8, 16, 32, 64, 128).
-    #[arg(long)]
-    cells_per_diameter: Option<u32>,
-    /// Override capsule.mesh_level (2..=5: 162, 642, 2562, 10242 nodes).
-    #[arg(long)]
-    mesh_level: Option<usize>,
-    /// Switch geometry.mirror_z on: solve the half z > 0 with a mirror plane at z = 0.
-    #[arg(long)]
-    mirror_z: bool,
-}
-
 /// Entry point; returns the process exit code.
 pub fn main() -> i32 {
     let cli = Cli::parse();
@@ -162,11 +150,7 @@ pub fn main() -> i32 {
 }
 
 fn load(path: &Path, over: &Overrides) -> Result<Case> {
-    let case = Case::load(path)?;
-    Ok(case
-        .with_cells_per_diameter(over.cells_per_diameter)?
-        .with_mesh_level(over.mesh_level)?
-        .with_mirror_z(over.mirror_z)?)
+    Ok(over.apply(Case::load(path)?)?)
 }
 
 fn dispatch(cli: Cli) -> Result<()> {
@@ -233,23 +217,17 @@ fn dispatch(cli: Cli) -> Result<()> {
             run(&c, save, spawn, connect, mcap, plain)
         }
         Command::Sweep { cases, jobs, out, over, emit_slurm, slurm_cpus, slurm_time } => {
-            use capsule_view::sweep;
             if !(1..=64).contains(&jobs) {
                 anyhow::bail!("--jobs {jobs}: allowed 1..=64");
             }
-            let so = sweep::Overrides {
-                cells_per_diameter: over.cells_per_diameter,
-                mesh_level: over.mesh_level,
-                mirror_z: over.mirror_z,
-            };
-            let list = sweep::plan(&cases, &out, &so)?;
+            let list = sweep::plan(&cases, &out, &over)?;
             if let Some(dir) = emit_slurm {
-                let script = sweep::emit_slurm(&dir, &list, &out, &so, slurm_cpus, &slurm_time)?;
+                let script = sweep::emit_slurm(&dir, &list, &out, &over, slurm_cpus, &slurm_time)?;
                 out!("wrote {} ({} array tasks) and {}", script.display(), list.len(), dir.join("cases.txt").display());
                 return Ok(());
             }
             let exe = std::env::current_exe().context("locating the capsule-view executable")?;
-            let results = sweep::run(&exe, &list, jobs, &so)?;
+            let results = sweep::run(&exe, &list, jobs, &over)?;
             let mut failed = 0;
             out!("| case | outcome |");
             out!("|---|---|");

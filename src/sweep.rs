@@ -27,15 +27,29 @@ pub struct Job {
     pub done: PathBuf,
 }
 
-/// Resolution overrides handed to every run.
-#[derive(Clone, Debug, Default)]
+/// The command-line overrides of a case (`check`, `run`, `sweep`), handed to every run of a
+/// sweep as the same flags.
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct Overrides {
+    /// Override numerics.cells_per_diameter (4, 8, 16, 32, 64, 128).
+    #[arg(long)]
     pub cells_per_diameter: Option<u32>,
+    /// Override capsule.mesh_level (2..=5: 162, 642, 2562, 10242 nodes).
+    #[arg(long)]
     pub mesh_level: Option<usize>,
+    /// Switch geometry.mirror_z on: solve the half z > 0 with a mirror plane at z = 0.
+    #[arg(long)]
     pub mirror_z: bool,
 }
 
 impl Overrides {
+    /// The case with these overrides applied (each revalidates it).
+    pub fn apply(&self, case: Case) -> Result<Case> {
+        case.with_cells_per_diameter(self.cells_per_diameter)?
+            .with_mesh_level(self.mesh_level)?
+            .with_mirror_z(self.mirror_z)
+    }
+
     fn args(&self) -> Vec<String> {
         let mut a = Vec::new();
         if let Some(c) = self.cells_per_diameter {
@@ -55,10 +69,7 @@ impl Overrides {
 pub fn plan(cases: &[PathBuf], out: &Path, over: &Overrides) -> Result<Vec<Job>> {
     let mut jobs: Vec<Job> = Vec::new();
     for p in cases {
-        let case = Case::load(p)?
-            .with_cells_per_diameter(over.cells_per_diameter)?
-            .with_mesh_level(over.mesh_level)?
-            .with_mirror_z(over.mirror_z)?;
+        let case = over.apply(Case::load(p)?)?;
         if let Some(other) = jobs.iter().find(|j| j.case.name == case.name) {
             return Err(Error::case(
                 "name",
