@@ -203,8 +203,11 @@ impl Stencils {
         let (origin, h) = (fluid.geo.origin, fluid.geo.h);
         self.h = h;
         self.near_wall.iter_mut().for_each(|b| *b = false);
+        // the mirrored interpolation stencils exist exactly while the grid has a mirror plane
         let mirror = fluid.geo.mirror_z;
-        if mirror && self.mirrored.is_none() {
+        if !mirror {
+            self.mirrored = None;
+        } else if self.mirrored.is_none() {
             let n = self.len();
             self.mirrored =
                 Some([vec![Stencil::default(); n], vec![Stencil::default(); n], vec![Stencil::default(); n]]);
@@ -218,7 +221,7 @@ impl Stencils {
                     *nw = true;
                 }
             });
-            if let Some(m) = self.mirrored.as_mut().filter(|_| mirror) {
+            if let Some(m) = self.mirrored.as_mut() {
                 m[a].par_iter_mut().zip(near.par_iter_mut()).zip(x.par_iter()).for_each(|((s, nw), p)| {
                     if build(l, origin, h, p, true, s) {
                         *nw = true;
@@ -233,10 +236,7 @@ impl Stencils {
     pub fn interpolate(&self, fluid: &Fluid, out: &mut [Vector3<f64>]) -> Result<()> {
         self.check(out.len())?;
         let vel = &fluid.vel;
-        let per = match (&self.mirrored, fluid.geo.mirror_z) {
-            (Some(m), true) => m,
-            _ => &self.per,
-        };
+        let per = self.mirrored.as_ref().unwrap_or(&self.per);
         out.par_iter_mut().enumerate().for_each(|(n, u)| {
             for a in 0..3 {
                 let s = &per[a][n];
