@@ -479,9 +479,8 @@ fn run(
             }
         }
     };
-    if let Some(t) = case.release.as_ref().and_then(|r| r.prerelax) {
-        let len = case.release.as_ref().map(|r| r.prerelax_length).unwrap_or_default();
-        eprintln!("  pre-relaxing the capsule in a periodic duct of length {len} a to t = {t} a/U0");
+    if let Some((r, t)) = case.release.as_ref().and_then(|r| r.prerelax.map(|t| (r, t))) {
+        eprintln!("  pre-relaxing the capsule in a periodic duct of length {} a to t = {t} a/U0", r.prerelax_length);
     }
     let mut sim = Simulation::from_case_reporting(case, &mut report)?;
     let result = sim.run(&mut rec, &mut report);

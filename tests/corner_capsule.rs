@@ -175,8 +175,7 @@ fn prerelaxed_release_continues_the_duct_run() {
         .replace("inlet_length = 13", "inlet_length = 14")
         .replace("[geometry]", "[geometry]\nmirror_z = true");
     let case = common::case(&text);
-    let r = case.release.clone().unwrap();
-    let mut duct = prerelax::relax(&case, &r, 1.0, &mut |_| {}).unwrap();
+    let mut duct = prerelax::relax(&case, &mut |_| {}).unwrap();
     let dcap = &mut duct.capsules[0];
     dcap.interpolate(&duct.fluid).unwrap();
     let (u_duct, s_duct) = (dcap.vel.clone(), dcap.scalars().unwrap());

@@ -205,19 +205,13 @@ impl Simulation {
             }
         };
         // pre-relaxed release: the capsule and the flow around it from a periodic duct run
-        let mut relaxed = None;
-        if let (Some(r), Some(_)) = (&case.release, &case.capsule) {
-            if let Some(t) = r.prerelax {
-                let mut duct = prerelax::relax(case, r, t, progress)?;
-                let centre = r.centre();
-                let (c, shift) = prerelax::axial_shift(&duct, centre[1])?;
-                fluid.set_velocity(prerelax::window_velocity(&duct.fluid, c, shift, r.prerelax_length, &initial));
-                relaxed = Some(prerelax::take_capsule(&mut duct, shift, &fluid)?);
+        let relaxed = match case.release.as_ref().filter(|r| r.prerelax.is_some()) {
+            Some(r) => Some(prerelax::insert(&mut prerelax::relax(case, progress)?, r, &mut fluid, &initial)?),
+            None => {
+                fluid.set_velocity(initial);
+                None
             }
-        }
-        if relaxed.is_none() {
-            fluid.set_velocity(initial);
-        }
+        };
         let (w, h) = slice_size(&fluid.geo);
         let mut capsules = Vec::new();
         let mut release = None;

@@ -24,8 +24,10 @@ use crate::fluid::{slot_position, Fluid};
 use crate::record::Observer;
 use nalgebra::Vector3;
 
-/// The periodic duct case that pre-relaxes the capsule of corner case `case`.
-pub fn duct_case(case: &Case, r: &ReleaseSpec, t: f64) -> Result<Case> {
+/// The periodic duct case that pre-relaxes the capsule of corner case `case`
+/// (`release.prerelax` gives its duration).
+pub fn duct_case(case: &Case) -> Result<Case> {
+    let (r, t) = spec(case)?;
     let mut d = case.clone();
     let len = r.prerelax_length;
     d.name = format!("{}_prerelax", case.name);
@@ -62,21 +64,20 @@ impl Observer for Discard {
     }
 }
 
+/// The release section and the pre-relaxation time of a case that asks for one.
+fn spec(case: &Case) -> Result<(&ReleaseSpec, f64)> {
+    case.release
+        .as_ref()
+        .and_then(|r| r.prerelax.map(|t| (r, t)))
+        .ok_or_else(|| Error::case("release.prerelax", "missing", "a time in a/U0 (pre-relaxed release)"))
+}
+
 /// Run the duct of [`duct_case`]; `progress` sees its steps.
-pub fn relax(case: &Case, r: &ReleaseSpec, t: f64, progress: &mut dyn FnMut(&super::Progress)) -> Result<Simulation> {
-    let d = duct_case(case, r, t)?;
+pub fn relax(case: &Case, progress: &mut dyn FnMut(&super::Progress)) -> Result<Simulation> {
+    let d = duct_case(case)?;
     let mut sim = Simulation::from_case(&d)?;
     sim.run(&mut Discard, progress)?;
     Ok(sim)
-}
-
-/// The duct capsule's centroid y and the whole-cell axial shift that brings it nearest to
-/// `release_y`.
-pub fn axial_shift(duct: &Simulation, release_y: f64) -> Result<(f64, f64)> {
-    let cap = duct.capsules.first().ok_or_else(|| Error::Geometry("pre-relaxation lost its capsule".into()))?;
-    let c = cap.scalars()?.centroid[1];
-    let h = duct.fluid.geo.h;
-    Ok((c, ((release_y - c) / h).round() * h))
 }
 
 /// The duct's velocity component `a` at physical position `p` (a face position of the same
@@ -103,7 +104,7 @@ fn duct_value(duct: &Fluid, a: usize, p: [f64; 3]) -> Option<f64> {
 
 /// Velocity of the corner's initial flow at a face position: the duct's over the window around
 /// the shifted capsule, `base` elsewhere.
-pub fn window_velocity<'a>(
+fn window_velocity<'a>(
     duct: &'a Fluid,
     centre_y: f64,
     shift: f64,
@@ -123,12 +124,24 @@ pub fn window_velocity<'a>(
     }
 }
 
-/// Take the duct's capsule as capsule 0 of the corner scene, moved by `shift` along y.
-pub fn take_capsule(duct: &mut Simulation, shift: f64, corner: &Fluid) -> Result<Capsule> {
+/// Steps 2 and 3: the corner's initial flow `corner` from `base` with the relaxed `duct`'s
+/// flow over the window around the release point of `r`, and the duct's capsule moved there as
+/// capsule 0.
+pub fn insert(
+    duct: &mut Simulation,
+    r: &ReleaseSpec,
+    corner: &mut Fluid,
+    base: &dyn Fn(usize, [f64; 3]) -> f64,
+) -> Result<Capsule> {
     if duct.capsules.is_empty() {
         return Err(Error::Geometry("pre-relaxation lost its capsule".into()));
     }
     let mut cap = duct.capsules.remove(0);
+    // the whole-cell shift that brings the centroid nearest to the release point
+    let centroid_y = cap.scalars()?.centroid[1];
+    let h = duct.fluid.geo.h;
+    let shift = ((r.centre()[1] - centroid_y) / h).round() * h;
+    corner.set_velocity(window_velocity(&duct.fluid, centroid_y, shift, r.prerelax_length, base));
     cap.transplant(0, Vector3::new(0.0, shift, 0.0), corner)?;
     Ok(cap)
 }
