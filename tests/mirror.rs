@@ -61,6 +61,14 @@ fn assert_same(full: &Fluid, half: &Fluid, what: &str) {
     assert!(w_mid < 1e-8, "{what}: the full flow lost its symmetry (|w| = {w_mid:e} on z = 0)");
 }
 
+/// `steps` steps of Δt 0.02 on both grids.
+fn step_both(full: &mut Fluid, half: &mut Fluid, steps: usize) {
+    for _ in 0..steps {
+        full.step(0.02);
+        half.step(0.02);
+    }
+}
+
 /// Re = 50 corner flow from the developed arms, 30 steps: the inertial start-up, advection in
 /// both directions of every axis (the secondary flow of the turn), the inlet and the outlet.
 #[test]
@@ -71,10 +79,7 @@ fn half_corner_flow_matches_the_full_one() {
     let mut full = corner_fluid(full_geo);
     let mut half = corner_fluid(half_geo);
     assert_same(&full, &half, "corner, initial");
-    for _ in 0..30 {
-        full.step(0.02);
-        half.step(0.02);
-    }
+    step_both(&mut full, &mut half, 30);
     assert_same(&full, &half, "corner, 30 steps");
 }
 
@@ -96,10 +101,7 @@ fn half_duct_flow_matches_the_full_one() {
             }
         }
     }
-    for _ in 0..20 {
-        full.step(0.02);
-        half.step(0.02);
-    }
+    step_both(&mut full, &mut half, 20);
     assert_same(&full, &half, "duct, 20 steps");
 }
 
