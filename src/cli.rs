@@ -13,7 +13,7 @@ use capsule_view::bench;
 use capsule_view::case::Case;
 use capsule_view::error::Error;
 use capsule_view::record::mcap_sink::McapSink;
-use capsule_view::record::rerun_sink::{RerunSink, Target};
+use capsule_view::record::rerun_sink::{Display, RerunSink, Target};
 use capsule_view::record::Recorders;
 use capsule_view::sim::{Progress, Simulation};
 use capsule_view::sweep::{self, Overrides};
@@ -64,6 +64,24 @@ enum Command {
         /// Plain progress lines even on a terminal.
         #[arg(long)]
         plain: bool,
+        /// Write no recording and no log (timing runs: nothing is assembled for outputs).
+        #[arg(long, conflicts_with_all = ["save", "spawn", "connect", "mcap"])]
+        no_record: bool,
+    },
+    /// Turn an MCAP log into a Rerun recording for offline inspection: every scalar series
+    /// (grouped per capsule and pair, passage metrics marked), centroid tracks, the membranes'
+    /// mid-plane sections and the walls, with the default layout.
+    Replay {
+        mcap: PathBuf,
+        /// Save to this .rrd file (default: beside the log, <name>.replay.rrd).
+        #[arg(long, conflicts_with_all = ["spawn", "connect"])]
+        save: Option<PathBuf>,
+        /// Spawn a Rerun viewer and stream to it.
+        #[arg(long, conflicts_with = "connect")]
+        spawn: bool,
+        /// Stream to a running viewer.
+        #[arg(long)]
+        connect: Option<String>,
     },
     /// Benchmark a full fluid step on the corner (not a test).
     Bench {
@@ -208,13 +226,43 @@ fn dispatch(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::Run { case, save, spawn, connect, mcap, over, t_end, plain } => {
+        Command::Run { case, save, spawn, connect, mcap, over, t_end, plain, no_record } => {
             let mut c = load(&case, &over)?;
             if let Some(t) = t_end {
                 c.stop.t_end = t;
                 c.validate()?;
             }
-            run(&c, save, spawn, connect, mcap, plain)
+            let sinks = if no_record { None } else { Some(Sinks { save, spawn, connect, mcap }) };
+            run(&c, sinks, plain)
+        }
+        Command::Replay { mcap, save, spawn, connect } => {
+            let target = match (save, spawn, connect) {
+                (_, true, _) => Target::Spawn,
+                (_, false, Some(a)) => Target::Connect(a),
+                (Some(p), false, None) => Target::Save(p),
+                (None, false, None) => {
+                    let name = mcap.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+                    let stem = name.strip_suffix(".mcap").unwrap_or(&name);
+                    Target::Save(mcap.with_file_name(format!("{stem}.replay.rrd")))
+                }
+            };
+            let log = capsule_view::analysis::replay::read(&mcap)?;
+            let s = capsule_view::record::replay::to_rerun(&log, &target)?;
+            out!(
+                "replayed {} series ({} samples), {} outline frames, {} passage(s) marked{}",
+                s.series,
+                s.samples,
+                s.outline_frames,
+                s.passages,
+                if log.truncated { " (the log was cut short: everything before the cut)" } else { "" }
+            );
+            for n in &s.notes {
+                out!("  note: {n}");
+            }
+            if let Target::Save(p) = &target {
+                out!("  rerun recording       {}", p.display());
+            }
+            Ok(())
         }
         Command::Sweep { cases, jobs, out, over, emit_slurm, slurm_cpus, slurm_time } => {
             if !(1..=64).contains(&jobs) {
@@ -364,58 +412,44 @@ fn dispatch(cli: Cli) -> Result<()> {
     }
 }
 
-fn run(
-    case: &Case,
+/// The sink flags of `run`.
+struct Sinks {
     save: Option<PathBuf>,
     spawn: bool,
     connect: Option<String>,
     mcap: Option<PathBuf>,
-    plain: bool,
-) -> Result<()> {
-    let default_rrd = PathBuf::from("recordings").join(format!("{}.rrd", case.name));
-    let live = spawn || connect.is_some();
-    let rrd = if live { None } else { Some(save.unwrap_or(default_rrd.clone())) };
-    let mcap_path = mcap.unwrap_or_else(|| rrd.as_ref().unwrap_or(&default_rrd).with_extension("mcap"));
-    for p in rrd.iter().chain(std::iter::once(&mcap_path)) {
-        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating the output folder {}", dir.display()))?;
-        }
-    }
-    let resolved = case.resolve()?;
-    let target = match (&rrd, spawn, &connect) {
-        (Some(p), _, _) => Target::Save(p.clone()),
-        (None, true, _) => Target::Spawn,
-        (None, false, Some(a)) => Target::Connect(a.clone()),
-        (None, false, None) => Target::Save(default_rrd),
-    };
-    let rerun = match RerunSink::open(&target, &case.name) {
-        Ok(r) => Some(r),
-        Err(e) if live => {
-            eprintln!("warning: no Rerun viewer ({e}); the run goes on and writes the MCAP log only");
-            None
-        }
-        Err(e) => return Err(e.into()),
-    };
-    let metadata = BTreeMap::from([
+}
+
+/// The MCAP metadata record of a run: the case and its parameters (`report` matches runs by
+/// them; `replay` rebuilds the walls from the geometry entries).
+fn run_metadata(case: &Case, n_across: usize) -> BTreeMap<String, String> {
+    let mut metadata = BTreeMap::from([
         ("case".to_string(), case.name.clone()),
         ("re".to_string(), case.physics.re.to_string()),
         ("cells_per_diameter".to_string(), case.numerics.cells_per_diameter.to_string()),
-        ("cells_across".to_string(), resolved.n_across.to_string()),
+        ("cells_across".to_string(), n_across.to_string()),
         ("geometry".to_string(), format!("{:?}", case.geometry.kind).to_lowercase()),
         ("mirror_z".to_string(), case.geometry.mirror_z.to_string()),
         ("time_unit".to_string(), "a/U0 (message time 1 s = 1 a/U0)".to_string()),
         ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
     ]);
-    let mut metadata = metadata;
     if let Some(c) = &case.capsule {
         metadata.insert("ca".into(), c.ca.to_string());
         metadata.insert("mesh_level".into(), c.mesh_level.to_string());
         metadata.insert("bending".into(), c.bending.to_string());
         metadata.insert("kappa0".into(), c.kappa0.to_string());
     }
-    if let (Some(a), Some(b)) = (case.geometry.inlet_length, case.geometry.outlet_length) {
-        metadata.insert("inlet_length".into(), a.to_string());
-        metadata.insert("outlet_length".into(), b.to_string());
+    let g = &case.geometry;
+    for (k, v) in [
+        ("inlet_length", g.inlet_length),
+        ("outlet_length", g.outlet_length),
+        ("length", g.length),
+        ("gap", g.gap),
+        ("width", g.width),
+    ] {
+        if let Some(v) = v {
+            metadata.insert(k.into(), v.to_string());
+        }
     }
     if let Some(r) = &case.release {
         metadata.insert("release_distance".into(), r.distance.to_string());
@@ -428,23 +462,50 @@ fn run(
             metadata.insert("release_prerelax_length".into(), r.prerelax_length.to_string());
         }
     }
-    let mcap_sink = McapSink::create(&mcap_path, metadata)?;
-    let mut rerun = rerun;
-    if let Some(r) = rerun.as_mut() {
-        r.sigma2_range = case.sigma2_range();
+    metadata
+}
+
+fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
+    let resolved = case.resolve()?;
+    let mut rec = Recorders::default();
+    let mut rrd = None;
+    let mut mcap_path = None;
+    if let Some(Sinks { save, spawn, connect, mcap }) = sinks {
+        let default_rrd = PathBuf::from("recordings").join(format!("{}.rrd", case.name));
+        let live = spawn || connect.is_some();
+        rrd = if live { None } else { Some(save.unwrap_or(default_rrd.clone())) };
+        let mp = mcap.unwrap_or_else(|| rrd.as_ref().unwrap_or(&default_rrd).with_extension("mcap"));
+        for p in rrd.iter().chain(std::iter::once(&mp)) {
+            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating the output folder {}", dir.display()))?;
+            }
+        }
+        let target = match (&rrd, spawn, &connect) {
+            (Some(p), _, _) => Target::Save(p.clone()),
+            (None, true, _) => Target::Spawn,
+            (None, false, Some(a)) => Target::Connect(a.clone()),
+            (None, false, None) => Target::Save(default_rrd),
+        };
+        rec.rerun = match RerunSink::open(&target, &case.name, Display::from_case(case)) {
+            Ok(r) => Some(r),
+            Err(e) if live => {
+                eprintln!("warning: no Rerun viewer ({e}); the run goes on and writes the MCAP log only");
+                None
+            }
+            Err(e) => return Err(e.into()),
+        };
+        rec.mcap = Some(McapSink::create(&mp, run_metadata(case, resolved.n_across))?);
+        mcap_path = Some(mp);
     }
-    let mut rec = Recorders {
-        rerun,
-        mcap: Some(mcap_sink),
-        memory: None,
-        capsule_memory: None,
-        speed_range: case.output.speed_range,
-    };
     let case_text = format!(
         "# {}\n\n{}\n\nRe = {}, {} cells across W = 3a (h = {:.4} a), {} fluid cells.",
         case.name, case.description, case.physics.re, resolved.n_across, resolved.h, resolved.cells
     );
     rec.begin(&resolved.geometry, &case_text, case.output.walls)?;
+    if rec.rerun.is_none() && rec.mcap.is_none() {
+        eprintln!("  --no-record: no recording, no log");
+    }
 
     eprintln!(
         "capsule-view: case {} — {} fluid cells ({} across), Re = {}, t_end = {}",
@@ -518,6 +579,8 @@ fn run(
     if let Some(p) = &rrd {
         out!("  rerun recording       {}", p.display());
     }
-    out!("  mcap log              {}", mcap_path.display());
+    if let Some(p) = &mcap_path {
+        out!("  mcap log              {}", p.display());
+    }
     Ok(())
 }

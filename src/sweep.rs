@@ -40,14 +40,30 @@ pub struct Overrides {
     /// Switch geometry.mirror_z on: solve the half z > 0 with a mirror plane at z = 0.
     #[arg(long)]
     pub mirror_z: bool,
+    /// Override output.scalars_every (steps between scalar samples, ≥ 1).
+    #[arg(long)]
+    pub scalars_every: Option<u64>,
+    /// Override output.slice_interval (a/U0 between mid-plane slices; 0 = none).
+    #[arg(long)]
+    pub slice_interval: Option<f64>,
+    /// Override output.mesh_interval (a/U0 between membrane mesh frames; 0 = none).
+    #[arg(long)]
+    pub mesh_interval: Option<f64>,
 }
 
 impl Overrides {
     /// The case with these overrides applied (each revalidates it).
     pub fn apply(&self, case: Case) -> Result<Case> {
-        case.with_cells_per_diameter(self.cells_per_diameter)?
+        let mut case = case
+            .with_cells_per_diameter(self.cells_per_diameter)?
             .with_mesh_level(self.mesh_level)?
-            .with_mirror_z(self.mirror_z)
+            .with_mirror_z(self.mirror_z)?;
+        let o = &mut case.output;
+        o.scalars_every = self.scalars_every.unwrap_or(o.scalars_every);
+        o.slice_interval = self.slice_interval.unwrap_or(o.slice_interval);
+        o.mesh_interval = self.mesh_interval.unwrap_or(o.mesh_interval);
+        case.validate()?;
+        Ok(case)
     }
 
     fn args(&self) -> Vec<String> {
@@ -61,6 +77,14 @@ impl Overrides {
         if self.mirror_z {
             a.push("--mirror-z".to_string());
         }
+        let opt = |a: &mut Vec<String>, flag: &str, v: Option<String>| {
+            if let Some(v) = v {
+                a.extend([flag.to_string(), v]);
+            }
+        };
+        opt(&mut a, "--scalars-every", self.scalars_every.map(|v| v.to_string()));
+        opt(&mut a, "--slice-interval", self.slice_interval.map(|v| v.to_string()));
+        opt(&mut a, "--mesh-interval", self.mesh_interval.map(|v| v.to_string()));
         a
     }
 }

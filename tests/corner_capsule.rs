@@ -58,7 +58,6 @@ fn run_to_mcap(text: &str) -> (replay::Log, StopReason, Simulation) {
         mcap: Some(McapSink::create(&path, meta).unwrap()),
         memory: None,
         capsule_memory: None,
-        speed_range: [0.0, 2.2],
     };
     let mut sim = Simulation::from_case(&case).unwrap();
     let summary = sim.run(&mut rec, &mut |_| {}).unwrap();

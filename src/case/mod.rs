@@ -218,6 +218,18 @@ impl Default for Numerics {
     }
 }
 
+/// A field of the mid-plane slice.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum SliceField {
+    /// |u|, U0.
+    Speed,
+    /// p, μU0/a.
+    Pressure,
+    /// ω_z = ∂v/∂x − ∂u/∂y, U0/a.
+    Vorticity,
+}
+
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Output {
@@ -225,13 +237,23 @@ pub struct Output {
     pub scalars_every: u64,
     /// Mid-plane slice every this much simulated time (0 = never).
     pub slice_interval: f64,
+    /// Fields of the mid-plane slice (each its own image).
+    pub slice_fields: Vec<SliceField>,
+    /// Spacing of the in-plane velocity arrows on the slice, a (0 = none).
+    pub slice_arrows: f64,
     /// Colour range of the speed slice, in U0.
     pub speed_range: [f64; 2],
+    /// Colour range of the pressure slice, μU0/a (default: the first slice's range).
+    pub pressure_range: Option<[f64; 2]>,
+    /// Colour range of the vorticity slice, U0/a (default: ± the first slice's max |ω_z|).
+    pub vorticity_range: Option<[f64; 2]>,
     /// Log the duct walls.
     pub walls: bool,
     /// Capsule meshes every this much simulated time (0 = never).
     pub mesh_interval: f64,
-    /// Colour range of σ2 on the meshes, in Gs (default [0, 4 Ca]).
+    /// Per-vertex normals with each mesh frame (smooth shading).
+    pub mesh_normals: bool,
+    /// Colour range of σ2 on the meshes, in Gs (default [0, 8 Ca]).
     pub sigma2_range: Option<[f64; 2]>,
 }
 
@@ -241,9 +263,14 @@ impl Default for Output {
         Output {
             scalars_every: 1,
             slice_interval: 0.5,
+            slice_fields: vec![SliceField::Speed],
+            slice_arrows: 0.5,
             speed_range: [0.0, 2.2],
+            pressure_range: None,
+            vorticity_range: None,
             walls: true,
             mesh_interval: 0.25,
+            mesh_normals: true,
             sigma2_range: None,
         }
     }
@@ -603,9 +630,27 @@ impl Case {
         if !(o.mesh_interval.is_finite() && o.mesh_interval >= 0.0) {
             return Err(Error::case("output.mesh_interval", o.mesh_interval, "≥ 0 (a/U0; 0 = no meshes)"));
         }
-        if let Some([lo, hi]) = o.sigma2_range {
-            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
-                return Err(Error::case("output.sigma2_range", format!("[{lo}, {hi}]"), "[lo, hi] with lo < hi (Gs)"));
+        for (field, r, unit) in [
+            ("output.sigma2_range", o.sigma2_range, "Gs"),
+            ("output.pressure_range", o.pressure_range, "μU0/a"),
+            ("output.vorticity_range", o.vorticity_range, "U0/a"),
+        ] {
+            if let Some([lo, hi]) = r {
+                if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                    return Err(Error::case(field, format!("[{lo}, {hi}]"), format!("[lo, hi] with lo < hi ({unit})")));
+                }
+            }
+        }
+        if !(o.slice_arrows.is_finite() && (o.slice_arrows == 0.0 || o.slice_arrows >= self.grid_spacing())) {
+            return Err(Error::case(
+                "output.slice_arrows",
+                o.slice_arrows,
+                format!("0 (no arrows) or ≥ the grid spacing {:.4} a", self.grid_spacing()),
+            ));
+        }
+        for (i, f) in o.slice_fields.iter().enumerate() {
+            if o.slice_fields[..i].contains(f) {
+                return Err(Error::case("output.slice_fields", format!("{f:?}"), "each of speed, pressure, vorticity at most once"));
             }
         }
         let s = &self.stop;
@@ -620,9 +665,11 @@ impl Case {
         Ok(())
     }
 
-    /// Colour range of σ2: the case's, or [0, 4 Ca] (σ2 scales with the viscous stress μU0 = Ca Gs/a).
+    /// Colour range of σ2: the case's, or [0, 8 Ca]. σ2 scales with the viscous stress μU0 = Ca Gs/a;
+    /// in the corner passages at 16 cells per diameter the area-weighted mean σ2 peaks at 5–8 Ca
+    /// (docs/results.md), so 8 Ca keeps the membrane in range and saturates only the hot spots.
     pub fn sigma2_range(&self) -> [f64; 2] {
-        self.output.sigma2_range.unwrap_or([0.0, 4.0 * self.capsule.as_ref().map_or(0.25, |c| c.ca)])
+        self.output.sigma2_range.unwrap_or([0.0, 8.0 * self.capsule.as_ref().map_or(0.125, |c| c.ca)])
     }
 
     /// The Reynolds number of the momentum equation in units of a: Re/3 in the ducts (Re on W =
@@ -632,6 +679,11 @@ impl Case {
             GeometryKind::Shear => self.physics.re,
             _ => self.physics.re / 3.0,
         }
+    }
+
+    /// Grid spacing h = 2a / cells_per_diameter, a.
+    pub fn grid_spacing(&self) -> f64 {
+        2.0 / self.numerics.cells_per_diameter as f64
     }
 
     /// Cells across the duct.

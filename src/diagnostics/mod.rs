@@ -122,27 +122,139 @@ pub fn slice_size(geo: &Geometry) -> (usize, usize) {
     ((x1 - x0) as usize, geo.ny())
 }
 
-/// Speed on the mid-plane z = 0 at cell centres (x, y), written row by row with +y up
-/// (image row 0 = the highest y); NaN outside the fluid (the viewer leaves it blank). z = 0 is a face plane (nz even): u and
-/// v are averaged over the two cells that share it, w is read on it (on a half grid with a
-/// mirror plane, z = 0 is its low boundary: u and v of the first cell, w = 0).
-pub fn midplane_speed(f: &Fluid, out: &mut [f32]) {
-    let geo = &f.geo;
-    let (w, hgt) = slice_size(geo);
-    let (x0, _) = geo.x_extent();
-    let lp = f.layout(Var::P);
-    out.iter_mut().for_each(|v| *v = f32::NAN);
-    // the two cells on either side of z = 0: on a half grid, the first cell and its image
-    let (k0, k1) = if geo.mirror_z { (0, 0) } else { (geo.nz / 2 - 1, geo.nz / 2) };
-    for (c, col) in lp.columns.iter().enumerate() {
-        let a = cell_velocity(f, c as u32, k0);
-        let b = cell_velocity(f, c as u32, k1);
-        let (u, v) = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]));
-        let ww = f.vel[2][f.layout(Var::W).base(c as u32) + k1];
-        let px = (col.i - x0) as usize;
-        let row = hgt - 1 - col.j as usize;
-        if px < w {
-            out[row * w + px] = (u * u + v * v + ww * ww).sqrt() as f32;
+/// Which mid-plane fields to assemble (nothing else is computed).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SliceFields {
+    pub speed: bool,
+    /// In-plane velocity (u, v), for arrows.
+    pub velocity: bool,
+    pub pressure: bool,
+    pub vorticity: bool,
+}
+
+impl SliceFields {
+    pub fn any(&self) -> bool {
+        self.speed || self.velocity || self.pressure || self.vorticity
+    }
+}
+
+/// Fields on the mid-plane z = 0, one value per cell column (x, y) at the cell centre, stored
+/// row by row with +y up (image row 0 = the highest y, column 0 = the lowest x); NaN outside the
+/// fluid. Fields that were not asked for are empty.
+///
+/// z = 0 is a face plane (nz even): u, v and p are averaged over the two cells that share it,
+/// w is read on it (on a half grid with a mirror plane, z = 0 is its low boundary: the first
+/// cell's u, v, p, and w = 0). The vorticity is ω_z = ∂v/∂x − ∂u/∂y of those cell-centre
+/// values, by central differences where both neighbours are fluid, one-sided next to a wall
+/// (first order there), NaN in a cell without fluid neighbours in x or y.
+#[derive(Clone, Debug, Default)]
+pub struct MidPlane {
+    pub fields: SliceFields,
+    pub width: usize,
+    pub height: usize,
+    /// Position (x, y) of the image's low-x, low-y corner, a.
+    pub corner: [f64; 2],
+    /// Pixel size = grid spacing, a.
+    pub h: f64,
+    /// |u| in U0.
+    pub speed: Vec<f32>,
+    /// In-plane velocity components, U0.
+    pub u: Vec<f32>,
+    pub v: Vec<f32>,
+    /// Pressure, μU0/a.
+    pub pressure: Vec<f32>,
+    /// ω_z, U0/a.
+    pub vorticity: Vec<f32>,
+}
+
+impl MidPlane {
+    /// Buffers for `fields` on this grid (allocated once).
+    pub fn new(geo: &Geometry, fields: SliceFields) -> MidPlane {
+        let (width, height) = slice_size(geo);
+        let n = width * height;
+        let buf = |on: bool| if on { vec![f32::NAN; n] } else { Vec::new() };
+        let (x0, _) = geo.x_extent();
+        MidPlane {
+            fields,
+            width,
+            height,
+            corner: [geo.origin[0] + x0 as f64 * geo.h, geo.origin[1]],
+            h: geo.h,
+            speed: buf(fields.speed),
+            u: buf(fields.velocity || fields.vorticity),
+            v: buf(fields.velocity || fields.vorticity),
+            pressure: buf(fields.pressure),
+            vorticity: buf(fields.vorticity),
+        }
+    }
+
+    /// Image index of cell column (i, j), if inside the image.
+    fn pixel(&self, x0: i32, i: i32, j: i32) -> Option<usize> {
+        let px = usize::try_from(i - x0).ok().filter(|&p| p < self.width)?;
+        let row = self.height.checked_sub(1 + usize::try_from(j).ok()?)?;
+        Some(row * self.width + px)
+    }
+
+    /// Assemble the requested fields from the current state.
+    pub fn update(&mut self, f: &Fluid) {
+        let geo = &f.geo;
+        let (x0, _) = geo.x_extent();
+        let lp = f.layout(Var::P);
+        for b in [&mut self.speed, &mut self.u, &mut self.v, &mut self.pressure, &mut self.vorticity] {
+            b.iter_mut().for_each(|v| *v = f32::NAN);
+        }
+        // the two cells on either side of z = 0: on a half grid, the first cell and its image
+        let (k0, k1) = if geo.mirror_z { (0, 0) } else { (geo.nz / 2 - 1, geo.nz / 2) };
+        for (c, col) in lp.columns.iter().enumerate() {
+            let Some(idx) = self.pixel(x0, col.i, col.j) else { continue };
+            let a = cell_velocity(f, c as u32, k0);
+            let b = cell_velocity(f, c as u32, k1);
+            let (u, v) = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]));
+            if self.fields.speed {
+                let ww = f.vel[2][f.layout(Var::W).base(c as u32) + k1];
+                self.speed[idx] = (u * u + v * v + ww * ww).sqrt() as f32;
+            }
+            if !self.u.is_empty() {
+                self.u[idx] = u as f32;
+                self.v[idx] = v as f32;
+            }
+            if self.fields.pressure {
+                let base = lp.base(c as u32);
+                self.pressure[idx] = (0.5 * (f.p[base + k0] + f.p[base + k1])) as f32;
+            }
+        }
+        if self.fields.vorticity {
+            self.assemble_vorticity();
+        }
+    }
+
+    fn assemble_vorticity(&mut self) {
+        let (w, hgt, h) = (self.width, self.height, self.h as f32);
+        // derivative along one image axis at pixel idx: neighbours at idx ∓ stride (NaN = no fluid)
+        let d = |f: &[f32], idx: usize, lo: Option<usize>, hi: Option<usize>| -> f32 {
+            let at = |k: Option<usize>| k.map(|k| f[k]).filter(|v| !v.is_nan());
+            match (at(lo), at(hi)) {
+                (Some(a), Some(b)) => (b - a) / (2.0 * h),
+                (None, Some(b)) => (b - f[idx]) / h,
+                (Some(a), None) => (f[idx] - a) / h,
+                (None, None) => f32::NAN,
+            }
+        };
+        for row in 0..hgt {
+            for px in 0..w {
+                let idx = row * w + px;
+                if self.u[idx].is_nan() {
+                    continue;
+                }
+                let left = px.checked_sub(1).map(|p| row * w + p);
+                let right = (px + 1 < w).then(|| idx + 1);
+                // row 0 is the highest y: +y is the row above
+                let up = row.checked_sub(1).map(|r| r * w + px);
+                let down = (row + 1 < hgt).then(|| idx + w);
+                let dvdx = d(&self.v, idx, left, right);
+                let dudy = d(&self.u, idx, down, up);
+                self.vorticity[idx] = dvdx - dudy;
+            }
         }
     }
 }

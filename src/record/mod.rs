@@ -5,24 +5,37 @@
 
 pub mod mcap_sink;
 pub mod paths;
+pub mod replay;
 pub mod rerun_sink;
 
 use crate::capsule::CapsuleScalars;
-use crate::diagnostics::FluidScalars;
+use crate::diagnostics::{FluidScalars, MidPlane, SliceFields};
 use crate::error::Result;
 use crate::fluid::grid::Geometry;
 use mcap_sink::McapSink;
 use rerun_sink::RerunSink;
 
+/// What the sinks of a run take; the time loop assembles nothing else.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Wants {
+    /// Fluid, capsule and pair scalar series.
+    pub scalars: bool,
+    /// Mid-plane fields (none: no slice is assembled).
+    pub slices: SliceFields,
+    /// Membrane vertices with per-vertex σ2.
+    pub meshes: bool,
+    /// Per-vertex normals with the meshes.
+    pub normals: bool,
+    /// Each membrane's section by z = 0.
+    pub outlines: bool,
+}
+
 /// What the time loop hands to its outputs.
 pub trait Observer {
-    /// Whether any sink takes mid-plane slices (none are assembled otherwise).
-    fn wants_slices(&self) -> bool;
+    fn wants(&self) -> Wants;
     fn scalars(&mut self, step: u64, t: f64, s: &FluidScalars) -> Result<()>;
-    fn slice(&mut self, step: u64, t: f64, width: usize, height: usize, data: &[f32]) -> Result<()>;
-    /// Whether any sink takes membrane meshes (none are assembled otherwise).
-    fn wants_meshes(&self) -> bool {
-        false
+    fn slice(&mut self, _step: u64, _t: f64, _plane: &MidPlane) -> Result<()> {
+        Ok(())
     }
     /// Per-capsule scalars, the membrane solver series ([`paths::MEMBRANE_SOLVER_SERIES`]) and
     /// the interspacing (i, d) of each neighbour pair ([`paths::PAIR_SERIES`]).
@@ -51,14 +64,18 @@ pub struct MeshFrame<'a> {
     pub id: usize,
     pub triangles: &'a [[usize; 3]],
     pub positions: &'a [nalgebra::Vector3<f64>],
-    /// Per-vertex σ2 (Gs).
+    /// Per-vertex σ2 (Gs); empty unless [`Wants::meshes`].
     pub sigma2: &'a [f32],
+    /// Per-vertex unit outward normals; empty unless [`Wants::normals`].
+    pub normals: &'a [nalgebra::Vector3<f64>],
     pub centroid: [f64; 3],
-    /// Section by the mid-plane z = 0: segments [x_a, y_a, x_b, y_b] (a).
+    /// Section by the mid-plane z = 0: segments [x_a, y_a, x_b, y_b] (a); empty unless
+    /// [`Wants::outlines`].
     pub outline: &'a [[f64; 4]],
 }
 
 /// The set of sinks of one run.
+#[derive(Default)]
 pub struct Recorders {
     pub rerun: Option<RerunSink>,
     pub mcap: Option<McapSink>,
@@ -66,14 +83,13 @@ pub struct Recorders {
     pub memory: Option<Vec<(u64, f64, FluidScalars)>>,
     /// Capsule scalars kept in memory (tests, summaries).
     pub capsule_memory: Option<Vec<(u64, f64, Vec<CapsuleScalars>)>>,
-    pub speed_range: [f64; 2],
 }
 
 impl Recorders {
-    /// Write the static content (walls, case text, legends).
+    /// Write the static content (walls, case text).
     pub fn begin(&mut self, geo: &Geometry, case_text: &str, walls: bool) -> Result<()> {
         if let Some(r) = self.rerun.as_mut() {
-            r.begin(geo, case_text, self.speed_range, walls)?;
+            r.begin(geo, case_text, walls)?;
         }
         Ok(())
     }
@@ -95,8 +111,17 @@ impl Recorders {
 }
 
 impl Observer for Recorders {
-    fn wants_slices(&self) -> bool {
-        self.rerun.is_some()
+    fn wants(&self) -> Wants {
+        let rerun = self.rerun.as_ref().map(RerunSink::wants).unwrap_or_default();
+        Wants {
+            scalars: self.rerun.is_some()
+                || self.mcap.is_some()
+                || self.memory.is_some()
+                || self.capsule_memory.is_some(),
+            // the MCAP keeps the mid-plane outline of each mesh frame
+            outlines: self.mcap.is_some(),
+            ..rerun
+        }
     }
 
     fn scalars(&mut self, step: u64, t: f64, s: &FluidScalars) -> Result<()> {
@@ -115,16 +140,11 @@ impl Observer for Recorders {
         Ok(())
     }
 
-    fn slice(&mut self, step: u64, t: f64, width: usize, height: usize, data: &[f32]) -> Result<()> {
+    fn slice(&mut self, step: u64, t: f64, plane: &MidPlane) -> Result<()> {
         if let Some(r) = self.rerun.as_mut() {
-            r.slice(step, t, width, height, data, self.speed_range)?;
+            r.slice(step, t, plane)?;
         }
         Ok(())
-    }
-
-    fn wants_meshes(&self) -> bool {
-        // the MCAP keeps the mid-plane outline of each mesh frame
-        self.rerun.is_some() || self.mcap.is_some()
     }
 
     fn capsules(

@@ -1,17 +1,29 @@
-//! Rerun sink: walls, mid-plane slice, scalar series.
+//! Rerun sink: walls, σ2-coloured membranes, centroid tracks, mid-plane slices (2D images and
+//! the speed placed on z = 0 in the 3D scene), scalar series with the passage metrics marked
+//! once known, and a default layout sent with the recording.
 //!
-//! Deterministic files: the recording id is the case name and the wall-clock `log_time`
+//! Cost: scalar series are buffered and sent as columns ([`SCALAR_BLOCK`] samples per chunk, or
+//! at least every [`SCALAR_FLUSH_FILE`] / [`SCALAR_FLUSH_LIVE`] of wall time), so a run at one
+//! sample per step does not pay one Arrow chunk (≈ 1 kB of schema) per sample; the mesh
+//! topology is static; a track re-logs only its last block of [`paths::TRACK_BLOCK`] segments.
+//!
+//! Deterministic content: the recording id is the case name and the wall-clock `log_time`
 //! timeline is off; data carry the `step` (sequence) and `sim_time` (duration, 1 s = 1 a/U0)
 //! timelines.
 
 use super::paths;
+use crate::analysis::passage::Passage;
+use crate::analysis::replay::{Log, Series};
+use crate::case::{Case, SliceField};
+use crate::diagnostics::{MidPlane, SliceFields};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Geometry;
 use crate::scene::walls::wall_quads;
 use rerun::components::Colormap;
 use rerun::{ChannelDatatype, DepthImage, ImageFormat, Mesh3D, RecordingStream, RecordingStreamBuilder};
+use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Where the Rerun data go.
 #[derive(Clone, Debug)]
@@ -21,26 +33,93 @@ pub enum Target {
     Connect(String),
 }
 
+/// Scalar samples per series sent as one chunk.
+pub const SCALAR_BLOCK: usize = 256;
+/// Longest wall time a buffered scalar sample waits when saving to a file.
+pub const SCALAR_FLUSH_FILE: Duration = Duration::from_secs(30);
+/// … and when streaming to a live viewer.
+pub const SCALAR_FLUSH_LIVE: Duration = Duration::from_millis(500);
+
+/// What the recording shows and how (from the case's `[output]`).
+#[derive(Clone, Debug)]
+pub struct Display {
+    /// Colour range of the speed slice, U0.
+    pub speed_range: [f64; 2],
+    /// Colour range of σ2, Gs.
+    pub sigma2_range: [f64; 2],
+    /// Pressure and vorticity colour ranges; `None`: fixed from the first slice.
+    pub pressure_range: Option<[f64; 2]>,
+    pub vorticity_range: Option<[f64; 2]>,
+    /// Mid-plane fields (velocity = arrows).
+    pub slices: SliceFields,
+    /// Arrow spacing on the slice, a (0 = none).
+    pub arrow_spacing: f64,
+    pub normals: bool,
+    /// Capsules the layout has panels for (ids 0..capsules).
+    pub capsules: usize,
+}
+
+impl Display {
+    pub fn from_case(case: &Case) -> Display {
+        let o = &case.output;
+        let on = |f: SliceField| o.slice_interval > 0.0 && o.slice_fields.contains(&f);
+        let capsules = match (&case.capsule, &case.release) {
+            (None, _) => 0,
+            (Some(_), Some(r)) => r.count,
+            (Some(_), None) => 1,
+        };
+        Display {
+            speed_range: o.speed_range,
+            sigma2_range: case.sigma2_range(),
+            pressure_range: o.pressure_range,
+            vorticity_range: o.vorticity_range,
+            slices: SliceFields {
+                speed: on(SliceField::Speed),
+                velocity: o.slice_interval > 0.0 && o.slice_arrows > 0.0,
+                pressure: on(SliceField::Pressure),
+                vorticity: on(SliceField::Vorticity),
+            },
+            arrow_spacing: o.slice_arrows,
+            normals: o.mesh_normals,
+            capsules,
+        }
+    }
+}
+
+/// Buffered samples of one scalar series.
+#[derive(Default)]
+struct Column {
+    steps: Vec<i64>,
+    times: Vec<f64>,
+    values: Vec<f64>,
+}
+
 pub struct RerunSink {
     rec: RecordingStream,
     live: bool,
-    bytes: Vec<u8>,
-    /// Colour range of σ2 (Gs), fixed for the run.
-    pub sigma2_range: [f64; 2],
+    pub display: Display,
     /// Capsules whose static content (series styling, mesh topology) is logged.
     capsules_seen: Vec<usize>,
     /// Pairs whose interspacing series is styled.
     pairs_seen: Vec<usize>,
-    tracks: std::collections::BTreeMap<usize, Vec<[f32; 3]>>,
+    tracks: BTreeMap<usize, Track>,
+    columns: BTreeMap<String, Column>,
+    last_flush: Instant,
+    /// The capsule series the passage metrics need, kept until the capsule is marked.
+    history: Log,
+    marked: Vec<usize>,
+    /// Pressure and vorticity ranges once fixed.
+    ranges_fixed: Option<([f64; 2], [f64; 2])>,
 }
-
-/// Points of the centroid track logged with each mesh frame (a trailing window, so that the
-/// file grows linearly with the number of frames).
-const TRACK_POINTS: usize = 400;
 
 /// Viridis colour map at `x ∈ [0, 1]` (piecewise linear through 9 samples of the matplotlib
 /// table).
 pub fn viridis(x: f64) -> rerun::Color {
+    let [r, g, b] = viridis_rgb(x);
+    rerun::Color::from_rgb(r, g, b)
+}
+
+fn viridis_rgb(x: f64) -> [u8; 3] {
     const T: [[f64; 3]; 9] = [
         [68.0, 1.0, 84.0],
         [71.0, 44.0, 122.0],
@@ -52,96 +131,196 @@ pub fn viridis(x: f64) -> rerun::Color {
         [170.0, 220.0, 50.0],
         [253.0, 231.0, 37.0],
     ];
-    let s = x.clamp(0.0, 1.0) * 8.0;
+    let s = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) * 8.0 };
     let i = (s.floor() as usize).min(7);
     let f = s - i as f64;
     let c = |k: usize| (T[i][k] + f * (T[i + 1][k] - T[i][k])).round() as u8;
-    rerun::Color::from_rgb(c(0), c(1), c(2))
+    [c(0), c(1), c(2)]
+}
+
+/// Line colour of capsule `id` in every panel (matplotlib's tab10, cycled).
+pub fn capsule_color(id: usize) -> rerun::Color {
+    const C: [[u8; 3]; 10] = [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+        [227, 119, 194],
+        [127, 127, 127],
+        [188, 189, 34],
+        [23, 190, 207],
+    ];
+    let [r, g, b] = C[id % C.len()];
+    rerun::Color::from_rgb(r, g, b)
 }
 
 fn rr<E: std::fmt::Display>(e: E) -> Error {
     Error::Record(e.to_string())
 }
 
-/// Default layout: 3D scene and mid-plane slice on the left, the case text and legend below
-/// them, time-series panels on the right (flow rates, speed, divergence, energy, steadiness,
-/// step size, solver work and residuals).
-pub fn blueprint() -> rerun::blueprint::Blueprint {
-    use rerun::blueprint::{
-        Blueprint, Grid, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TimeSeriesView, Vertical,
-    };
-    let ts = |title: &str, contents: &[&str]| -> rerun::blueprint::ContainerLike {
-        TimeSeriesView::new(title).with_contents(contents.iter().map(|c| format!("/{c}"))).into()
-    };
-    Blueprint::new(Horizontal::new([
-        Vertical::new([
-            Spatial3DView::new("Scene").with_origin("/world").into(),
-            Spatial2DView::new("Mid-plane speed |u| (z = 0)").with_origin("/slice").into(),
-            Tabs::new([
-                TextDocumentView::new("Colour scale").with_origin(format!("/{}", paths::SLICE_LEGEND)).into(),
-                TextDocumentView::new("Membrane colours").with_origin(format!("/{}", paths::MESH_LEGEND)).into(),
-                TextDocumentView::new("Case").with_origin(format!("/{}", paths::CASE_TEXT)).into(),
-            ])
-            .into(),
+fn ts(title: &str, contents: impl IntoIterator<Item = String>) -> rerun::blueprint::ContainerLike {
+    rerun::blueprint::TimeSeriesView::new(title).with_contents(contents.into_iter().map(|c| format!("/{c}"))).into()
+}
+
+/// Fluid and solver panels (every scene).
+fn fluid_panels(capsules: bool) -> Vec<rerun::blueprint::ContainerLike> {
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let mut p = vec![
+        ts("Flow rate in / out [U0 a²]", s(&["fluid/flow_rate_in", "fluid/flow_rate_out"])),
+        ts("Max speed [U0]", s(&["fluid/max_speed"])),
+        ts("Max |div u| [U0/a]", s(&["fluid/max_divergence"])),
+        ts("Kinetic energy", s(&["fluid/kinetic_energy"])),
+        ts("max |∂u/∂t| [U0²/a]", s(&["fluid/rate_of_change"])),
+        ts("V-cycles", s(&["solver/pressure_cycles", "solver/viscous_cycles"])),
+        ts("Final residuals", s(&["solver/pressure_residual", "solver/viscous_residual"])),
+        ts("Driving gradient (duct)", s(&["fluid/drive_gradient"])),
+    ];
+    if capsules {
+        p.push(ts("Δt and membrane limits [a/U0]", s(&["solver/dt", "solver/dt_elastic", "solver/dt_bending"])));
+        p.push(ts("Near-wall nodes, capsules in the domain", s(&["solver/near_wall_nodes", "solver/capsules"])));
+    } else {
+        p.push(ts("Δt [a/U0]", s(&["solver/dt"])));
+    }
+    p
+}
+
+/// Default layout. Left: the 3D scene (walls, membranes, tracks, the speed slice on z = 0)
+/// above the 2D slice views and the legends. Right: with capsules, panels of V (with the
+/// Vmin/Vmax/Veq markers), A (Amax), σ2 max, the interspacings d and the volume drift, and a
+/// tab with the fluid and solver panels; without capsules, the fluid and solver panels.
+pub fn blueprint(d: &Display) -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{Blueprint, Grid, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TextLogView, TimePanel, Vertical, BlueprintPanel, SelectionPanel};
+    use rerun::blueprint::components::PanelState;
+    let ids = 0..d.capsules;
+    let mut slice_views: Vec<rerun::blueprint::ContainerLike> = Vec::new();
+    let arrows = if d.slices.velocity { vec![format!("/{}", paths::SLICE_ARROWS)] } else { Vec::new() };
+    for (on, path, title) in [
+        (d.slices.speed, paths::SLICE_SPEED, "Mid-plane speed |u| [U0]"),
+        (d.slices.pressure, paths::SLICE_PRESSURE, "Mid-plane pressure [μU0/a]"),
+        (d.slices.vorticity, paths::SLICE_VORTICITY, "Mid-plane vorticity ω_z [U0/a]"),
+    ] {
+        if on {
+            let mut c = vec![format!("/{path}"), format!("/{}", paths::SLICE_SOLID)];
+            c.extend(arrows.iter().cloned());
+            slice_views.push(Spatial2DView::new(title).with_origin("/slice").with_contents(c).into());
+        }
+    }
+    let mut tabs: Vec<rerun::blueprint::ContainerLike> = Vec::new();
+    if d.capsules > 0 {
+        tabs.push(TextLogView::new("Passage metrics").with_origin(format!("/{}", paths::PASSAGE_LOG)).into());
+    }
+    tabs.extend([
+        TextDocumentView::new("Membrane colours").with_origin(format!("/{}", paths::MESH_LEGEND)).into(),
+        TextDocumentView::new("Slice colours").with_origin(format!("/{}", paths::SLICE_LEGEND)).into(),
+        TextDocumentView::new("Case").with_origin(format!("/{}", paths::CASE_TEXT)).into(),
+    ]);
+    let text = Tabs::new(tabs);
+    let mut left: Vec<rerun::blueprint::ContainerLike> = vec![Spatial3DView::new("Scene").with_origin("/world").into()];
+    let mut shares = vec![4.0];
+    match slice_views.len() {
+        0 => {}
+        1 => {
+            left.extend(slice_views);
+            shares.push(2.5);
+        }
+        _ => {
+            left.push(Tabs::new(slice_views).into());
+            shares.push(2.5);
+        }
+    }
+    left.push(text.into());
+    shares.push(1.0);
+    let left = Vertical::new(left).with_row_shares(shares);
+    let right: rerun::blueprint::ContainerLike = if d.capsules == 0 {
+        Grid::new(fluid_panels(false)).into()
+    } else {
+        let per = |q: &str| ids.clone().map(move |i| paths::capsule_series(i, q)).collect::<Vec<_>>();
+        let markers = |series: &str| {
+            ids.clone()
+                .flat_map(|i| {
+                    paths::PASSAGE_MARKERS
+                        .iter()
+                        .filter(move |(_, s, _)| *s == series)
+                        .map(move |(m, _, _)| paths::passage_marker(i, m))
+                })
+                .collect::<Vec<_>>()
+        };
+        let mut v = per("speed");
+        v.extend(markers("speed"));
+        let mut a = per("reduced_area");
+        a.extend(markers("reduced_area"));
+        let mut panels = vec![
+            ts("V [U0] ◆ Veq Vmin Vmax", v),
+            ts("A ◆ Amax", a),
+            ts("σ2 max [Gs]", per("sigma2_max")),
+        ];
+        if d.capsules > 1 {
+            panels.push(ts("d [a]", (0..d.capsules - 1).map(paths::pair_series)));
+        }
+        panels.push(ts("(V − V0)/V0", per("volume_drift")));
+        panels.push(ts("wall gap [cells]", per("wall_distance")));
+        Tabs::new([
+            Grid::new(panels).with_name("Capsules").into(),
+            Grid::new(fluid_panels(true)).with_name("Fluid and solver").into(),
         ])
-        .with_row_shares([3.0, 3.0, 1.0])
-        .into(),
-        Grid::new([
-            ts("Flow rate in / out [U0 a²]", &["fluid/flow_rate_in", "fluid/flow_rate_out"]),
-            ts("Max speed [U0]", &["fluid/max_speed"]),
-            ts("Max |div u| [U0/a]", &["fluid/max_divergence"]),
-            ts("Kinetic energy", &["fluid/kinetic_energy"]),
-            ts("max |∂u/∂t| [U0²/a]", &["fluid/rate_of_change"]),
-            ts("Δt [a/U0]", &["solver/dt"]),
-            ts("V-cycles", &["solver/pressure_cycles", "solver/viscous_cycles"]),
-            ts("Final residuals", &["solver/pressure_residual", "solver/viscous_residual"]),
-            ts("Driving gradient (duct)", &["fluid/drive_gradient"]),
-            ts("Capsule 0 speed [U0]", &["capsule/0/speed", "capsule/0/velocity_x", "capsule/0/velocity_y"]),
-            ts("Capsule 0 σ2 max / mean [Gs]", &["capsule/0/sigma2_max", "capsule/0/sigma2_mean"]),
-            ts("Capsule 0 volume drift", &["capsule/0/volume_drift"]),
-            ts("Capsule 0 Taylor D / long semi-axis", &["capsule/0/taylor_d", "capsule/0/axis_long"]),
-            ts("Δt and membrane limits [a/U0]", &["solver/dt", "solver/dt_elastic", "solver/dt_bending"]),
-        ])
-        .into(),
-    ]))
+        .into()
+    };
+    // the side panels start collapsed (more room for the views); the time cursor follows the
+    // newest data (a live run as it computes; a file opens at its end)
+    Blueprint::new(Horizontal::new([left.into(), right]).with_column_shares([1.1, 1.0]))
+        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+        .with_time_panel(
+            TimePanel::new().with_timeline(paths::TIMELINE_SIM).with_play_state(rerun::blueprint::components::PlayState::Following),
+        )
 }
 
 impl RerunSink {
-    fn with_stream(rec: RecordingStream, live: bool) -> RerunSink {
+    fn with_stream(rec: RecordingStream, live: bool, display: Display) -> RerunSink {
         RerunSink {
             rec,
             live,
-            bytes: Vec::new(),
-            sigma2_range: [0.0, 1.0],
+            display,
             capsules_seen: Vec::new(),
             pairs_seen: Vec::new(),
             tracks: Default::default(),
+            columns: Default::default(),
+            last_flush: Instant::now(),
+            history: Log::default(),
+            marked: Vec::new(),
+            ranges_fixed: None,
         }
     }
 
     /// Open the sink. `spawn` fails at once when no `rerun` viewer executable is found; an
     /// unreachable `connect` address only shows when flushing (reported by [`RerunSink::finish`]).
-    pub fn open(target: &Target, recording_id: &str) -> Result<RerunSink> {
-        let b =
-            RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).with_default_blueprint(blueprint());
-        let (rec, live) = match target {
-            Target::Save(p) => (b.save(p).map_err(rr)?, false),
-            Target::Spawn => (b.spawn().map_err(rr)?, true),
-            Target::Connect(addr) => {
-                let url = if addr.contains("://") { addr.clone() } else { format!("rerun+http://{addr}/proxy") };
-                (b.connect_grpc_opts(url).map_err(rr)?, true)
-            }
-        };
-        rec.set_log_time_enabled(false);
-        Ok(RerunSink::with_stream(rec, live))
+    pub fn open(target: &Target, recording_id: &str, display: Display) -> Result<RerunSink> {
+        let (rec, live) = open_stream(target, recording_id, blueprint(&display))?;
+        Ok(RerunSink::with_stream(rec, live, display))
     }
 
     /// In-memory sink for tests: returns the sink and its storage.
-    pub fn memory(recording_id: &str) -> Result<(RerunSink, rerun::sink::MemorySinkStorage)> {
-        let (rec, storage) =
-            RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).memory().map_err(rr)?;
+    pub fn memory(recording_id: &str, display: Display) -> Result<(RerunSink, rerun::sink::MemorySinkStorage)> {
+        let (rec, storage) = RecordingStreamBuilder::new("capsule_view")
+            .recording_id(recording_id)
+            .with_default_blueprint(blueprint(&display))
+            .memory()
+            .map_err(rr)?;
         rec.set_log_time_enabled(false);
-        Ok((RerunSink::with_stream(rec, false), storage))
+        Ok((RerunSink::with_stream(rec, false, display), storage))
+    }
+
+    /// What this sink takes from the time loop.
+    pub fn wants(&self) -> super::Wants {
+        super::Wants {
+            scalars: true,
+            slices: self.display.slices,
+            meshes: true,
+            normals: self.display.normals,
+            outlines: false,
+        }
     }
 
     fn time(&self, step: u64, t: f64) {
@@ -149,68 +328,203 @@ impl RerunSink {
         self.rec.set_duration_secs(paths::TIMELINE_SIM, t);
     }
 
-    /// Static content: walls, the case text, the slice colour scale, series styling.
-    pub fn begin(&mut self, geo: &Geometry, case_text: &str, speed_range: [f64; 2], walls: bool) -> Result<()> {
+    /// Static content: walls, the case text, series styling.
+    pub fn begin(&mut self, geo: &Geometry, case_text: &str, walls: bool) -> Result<()> {
+        self.rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(rr)?;
         if walls {
-            let quads = wall_quads(geo);
-            let mut pos = Vec::with_capacity(quads.len() * 4);
-            let mut tri = Vec::with_capacity(quads.len() * 2);
-            for q in &quads {
-                let b = pos.len() as u32;
-                pos.extend(q.iter().map(|p| [p[0] as f32, p[1] as f32, p[2] as f32]));
-                tri.push([b, b + 1, b + 2]);
-                tri.push([b, b + 2, b + 3]);
-            }
-            self.rec
-                .log_static(
-                    paths::WALLS,
-                    &Mesh3D::new(pos)
-                        .with_triangle_indices(tri)
-                        .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(170, 180, 200, 50)),
-                )
-                .map_err(rr)?;
+            log_walls(&self.rec, geo)?;
         }
         self.rec.log_static(paths::CASE_TEXT, &rerun::TextDocument::new(case_text.to_string())).map_err(rr)?;
-        let legend = format!(
-            "Mid-plane z = 0, speed |u| in U0. Colour map: viridis, fixed range [{:.3}, {:.3}] U0 \
-             (dark = {:.3}, yellow = {:.3}); pixels outside the fluid are NaN (blank). Image row 0 is the \
-             highest y; one pixel per cell.",
-            speed_range[0], speed_range[1], speed_range[0], speed_range[1]
-        );
-        self.rec.log_static(paths::SLICE_LEGEND, &rerun::TextDocument::new(legend)).map_err(rr)?;
         for (name, unit, what) in paths::FLUID_SERIES {
-            self.style_series(name, unit, what)?;
+            style_series(&self.rec, name, unit, what, None)?;
         }
+        Ok(())
+    }
+
+    /// Buffer one scalar sample; flushes the buffers when they are full or old.
+    fn push(&mut self, name: &str, step: u64, t: f64, v: f64) -> Result<()> {
+        let c = match self.columns.get_mut(name) {
+            Some(c) => c,
+            None => self.columns.entry(name.to_string()).or_default(),
+        };
+        c.steps.push(step as i64);
+        c.times.push(t);
+        c.values.push(v);
+        let full = c.values.len() >= SCALAR_BLOCK;
+        let age = if self.live { SCALAR_FLUSH_LIVE } else { SCALAR_FLUSH_FILE };
+        if full || self.last_flush.elapsed() >= age {
+            self.flush_scalars()?;
+        }
+        Ok(())
+    }
+
+    /// Send every buffered scalar sample (one chunk per series).
+    fn flush_scalars(&mut self) -> Result<()> {
+        for (name, c) in &mut self.columns {
+            if c.values.is_empty() {
+                continue;
+            }
+            let times = [
+                rerun::TimeColumn::new_sequence(paths::TIMELINE_STEP, c.steps.drain(..)),
+                rerun::TimeColumn::new_duration_secs(paths::TIMELINE_SIM, c.times.drain(..)),
+            ];
+            let cols = rerun::Scalars::new(c.values.drain(..)).columns_of_unit_batches().map_err(rr)?;
+            self.rec.send_columns(name.as_str(), times, cols).map_err(rr)?;
+        }
+        self.last_flush = Instant::now();
         Ok(())
     }
 
     pub fn scalars(&mut self, step: u64, t: f64, values: &[f64]) -> Result<()> {
-        self.time(step, t);
         for ((name, _, _), v) in paths::FLUID_SERIES.iter().zip(values) {
-            self.rec.log(*name, &rerun::Scalars::single(*v)).map_err(rr)?;
+            self.push(name, step, t, *v)?;
         }
         Ok(())
     }
 
-    pub fn slice(
-        &mut self,
-        step: u64,
-        t: f64,
-        width: usize,
-        height: usize,
-        data: &[f32],
-        range: [f64; 2],
-    ) -> Result<()> {
+    /// The fixed pressure and vorticity colour ranges: the case's, else from this (first) slice.
+    fn slice_ranges(&mut self, plane: &MidPlane) -> Result<([f64; 2], [f64; 2])> {
+        if let Some(r) = self.ranges_fixed {
+            return Ok(r);
+        }
+        let finite = |v: &[f32]| v.iter().filter(|x| x.is_finite()).map(|&x| x as f64).collect::<Vec<_>>();
+        let p = finite(&plane.pressure);
+        let (lo, hi) = p.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let pr = self.display.pressure_range.unwrap_or(if hi - lo > 1e-9 { [lo, hi] } else { [lo - 1.0, lo + 1.0] });
+        let pr = if pr[0].is_finite() { pr } else { [-1.0, 1.0] };
+        let w = finite(&plane.vorticity).iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let vr = self.display.vorticity_range.unwrap_or(if w > 1e-9 { [-w, w] } else { [-1.0, 1.0] });
+        let d = &self.display;
+        let mut legend = format!(
+            "Mid-plane z = 0, one pixel per cell (image row 0 = highest y, column 0 = lowest x); pixels outside \
+             the fluid are NaN (covered in grey in 2D, not drawn in 3D).\n\n\
+             * speed |u| [U0]: viridis, fixed range [{:.3}, {:.3}] (dark = low, yellow = high); also on z = 0 in \
+             the 3D scene.\n",
+            d.speed_range[0], d.speed_range[1]
+        );
+        let src = |r: Option<[f64; 2]>| if r.is_some() { "case" } else { "first slice" };
+        if d.slices.pressure {
+            legend += &format!(
+                "* pressure p [μU0/a]: plasma, fixed range [{:.3}, {:.3}] (from the {}).\n",
+                pr[0],
+                pr[1],
+                src(d.pressure_range)
+            );
+        }
+        if d.slices.vorticity {
+            legend += &format!(
+                "* vorticity ω_z = ∂v/∂x − ∂u/∂y [U0/a]: spectral (diverging), fixed range [{:.3}, {:.3}] (from the {}).\n",
+                vr[0],
+                vr[1],
+                src(d.vorticity_range)
+            );
+        }
+        if d.slices.velocity {
+            legend += &format!(
+                "* arrows: in-plane velocity (u, v) every {:.3} a; an arrow of length 0.9 × spacing is {:.3} U0.\n",
+                d.arrow_spacing, d.speed_range[1]
+            );
+        }
+        self.rec.log_static(paths::SLICE_LEGEND, &rerun::TextDocument::from_markdown(legend)).map_err(rr)?;
+        self.ranges_fixed = Some((pr, vr));
+        Ok((pr, vr))
+    }
+
+    /// One mid-plane frame: the 2D images, the speed on z = 0 in 3D, the arrows.
+    pub fn slice(&mut self, step: u64, t: f64, plane: &MidPlane) -> Result<()> {
+        if self.ranges_fixed.is_none() {
+            self.log_solid(plane)?;
+        }
+        let (pr, vr) = self.slice_ranges(plane)?;
         self.time(step, t);
-        self.bytes.clear();
-        self.bytes.extend(data.iter().flat_map(|v| v.to_le_bytes()));
-        let img = DepthImage::new(
-            self.bytes.clone(),
-            ImageFormat::depth([width as u32, height as u32], ChannelDatatype::F32),
-        )
-        .with_colormap(Colormap::Viridis)
-        .with_depth_range([range[0], range[1]]);
-        self.rec.log(paths::SLICE_SPEED, &img).map_err(rr)
+        let (w, h) = (plane.width, plane.height);
+        let d = &self.display;
+        for (on, path, data, map, range) in [
+            (d.slices.speed, paths::SLICE_SPEED, &plane.speed, Colormap::Viridis, d.speed_range),
+            (d.slices.pressure, paths::SLICE_PRESSURE, &plane.pressure, Colormap::Plasma, pr),
+            (d.slices.vorticity, paths::SLICE_VORTICITY, &plane.vorticity, Colormap::Spectral, vr),
+        ] {
+            if !on || data.len() != w * h {
+                continue;
+            }
+            let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
+            let img = DepthImage::new(bytes, ImageFormat::depth([w as u32, h as u32], ChannelDatatype::F32))
+                .with_colormap(map)
+                .with_depth_range([range[0], range[1]]);
+            self.rec.log(path, &img).map_err(rr)?;
+        }
+        if d.slices.speed && plane.speed.len() == w * h {
+            // one grid map per fluid rectangle (rows of equal x extent), so that no solid region
+            // is painted on z = 0; grid-map rows run from the lowest y up
+            let [lo, hi] = d.speed_range;
+            for (k, (r0, r1, c0, c1)) in fluid_rectangles(plane).into_iter().enumerate() {
+                let (rw, rh) = (c1 - c0, r1 - r0);
+                let mut rgba = Vec::with_capacity(4 * rw * rh);
+                for row in (r0..r1).rev() {
+                    for &s in &plane.speed[row * w + c0..row * w + c1] {
+                        let [r, g, b] = viridis_rgb((s as f64 - lo) / (hi - lo));
+                        rgba.extend([r, g, b, 255]);
+                    }
+                }
+                let x = plane.corner[0] + c0 as f64 * plane.h;
+                let y = plane.corner[1] + (h - r1) as f64 * plane.h;
+                let map = rerun::GridMap::new(rgba, ImageFormat::rgba8([rw as u32, rh as u32]), plane.h as f32)
+                    .with_translation([x as f32, y as f32, 0.0]);
+                self.rec.log(format!("{}/{k}", paths::WORLD_SLICE), &map).map_err(rr)?;
+            }
+        }
+        if d.slices.velocity && plane.u.len() == w * h {
+            self.arrows(plane)?;
+        }
+        Ok(())
+    }
+
+    /// The solid part of the mid-plane (static, grey, drawn over the 2D images: the viewer
+    /// paints their NaN pixels with the lowest colour of the map).
+    fn log_solid(&mut self, plane: &MidPlane) -> Result<()> {
+        let field = [&plane.speed, &plane.pressure, &plane.u].into_iter().find(|f| !f.is_empty());
+        let Some(field) = field else { return Ok(()) };
+        let rgba: Vec<u8> = field.iter().flat_map(|v| if v.is_nan() { [64, 64, 70, 255] } else { [0, 0, 0, 0] }).collect();
+        let img = rerun::Image::from_rgba32(rgba, [plane.width as u32, plane.height as u32]).with_draw_order(5.0).with_opacity(1.0);
+        self.rec.log_static(paths::SLICE_SOLID, &img).map_err(rr)
+    }
+
+    /// In-plane velocity arrows on a lattice of spacing `arrow_spacing`, in the 2D view (pixel
+    /// coordinates) and on z = 0 in 3D.
+    fn arrows(&mut self, plane: &MidPlane) -> Result<()> {
+        let (w, hgt) = (plane.width, plane.height);
+        let k = ((self.display.arrow_spacing / plane.h).round() as usize).max(1);
+        let scale = 0.9 * self.display.arrow_spacing / self.display.speed_range[1].max(1e-12);
+        let (mut o2, mut v2, mut o3, mut v3) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for row in 0..hgt {
+            let j = hgt - 1 - row;
+            if j % k != k / 2 {
+                continue;
+            }
+            for px in (k / 2..w).step_by(k) {
+                let (u, v) = (plane.u[row * w + px], plane.v[row * w + px]);
+                if u.is_nan() || v.is_nan() {
+                    continue;
+                }
+                let x = plane.corner[0] + (px as f64 + 0.5) * plane.h;
+                let y = plane.corner[1] + (j as f64 + 0.5) * plane.h;
+                let (du, dv) = (u as f64 * scale, v as f64 * scale);
+                o2.push([px as f32 + 0.5, row as f32 + 0.5]);
+                v2.push([(du / plane.h) as f32, (-dv / plane.h) as f32]);
+                o3.push([x as f32, y as f32, 0.02]);
+                v3.push([du as f32, dv as f32, 0.0]);
+            }
+        }
+        let white = rerun::Color::from_rgb(255, 255, 255);
+        self.rec
+            .log(paths::SLICE_ARROWS, &rerun::Arrows2D::from_vectors(v2).with_origins(o2).with_colors([white]))
+            .map_err(rr)?;
+        self.rec
+            .log(
+                paths::WORLD_SLICE_ARROWS,
+                &rerun::Arrows3D::from_vectors(v3).with_origins(o3).with_colors([white]).with_radii([0.01]),
+            )
+            .map_err(rr)
     }
 
     /// Per-capsule series (names registered with their meaning on first use).
@@ -222,13 +536,25 @@ impl RerunSink {
         membrane: [f64; 4],
         pairs: &[(usize, f64)],
     ) -> Result<()> {
-        self.time(step, t);
+        if self.capsules_seen.is_empty() && !s.is_empty() {
+            for (name, unit, what) in paths::MEMBRANE_SOLVER_SERIES {
+                style_series(&self.rec, name, unit, what, None)?;
+            }
+        }
         for ((name, _, _), v) in paths::MEMBRANE_SOLVER_SERIES.iter().zip(membrane) {
-            self.rec.log(*name, &rerun::Scalars::single(v)).map_err(rr)?;
+            self.push(name, step, t, v)?;
         }
         for c in s {
+            self.begin_capsule(c.id)?;
             for ((suffix, _, _), v) in paths::CAPSULE_SERIES.iter().zip(paths::capsule_values(c)) {
-                self.rec.log(paths::capsule_series(c.id, suffix), &rerun::Scalars::single(v)).map_err(rr)?;
+                let name = paths::capsule_series(c.id, suffix);
+                if !self.marked.contains(&c.id) && PASSAGE_INPUTS.contains(suffix) {
+                    let e = self.history.series.entry(name.clone()).or_default();
+                    e.t.push(t);
+                    e.step.push(step as u32);
+                    e.v.push(v);
+                }
+                self.push(&name, step, t, v)?;
             }
         }
         for (i, d) in pairs {
@@ -236,93 +562,101 @@ impl RerunSink {
             if !self.pairs_seen.contains(i) {
                 self.pairs_seen.push(*i);
                 let (_, unit, what) = paths::PAIR_SERIES;
-                self.style_series(&name, unit, what)?;
+                style_series(&self.rec, &name, unit, what, Some(capsule_color(*i)))?;
             }
-            self.rec.log(name, &rerun::Scalars::single(*d)).map_err(rr)?;
+            self.push(&name, step, t, *d)?;
         }
         Ok(())
     }
 
-    /// A capsule left at the outlet: clear its mesh, centroid and track from this time on.
+    /// A capsule left at the outlet: clear its mesh, centroid and track from this time on, and
+    /// mark its passage metrics.
     pub fn capsule_removed(&mut self, step: u64, t: f64, id: usize) -> Result<()> {
         self.time(step, t);
         self.tracks.remove(&id);
-        self.rec.log(paths::capsule_root(id), &rerun::Clear::recursive()).map_err(rr)
+        self.rec.log(paths::capsule_root(id), &rerun::Clear::recursive()).map_err(rr)?;
+        self.mark_from_history(id)
     }
 
-    /// Static styling (legend name) of one scalar series.
-    fn style_series(&self, name: &str, unit: &str, what: &str) -> Result<()> {
-        self.rec
-            .log_static(name, &rerun::SeriesLines::new().with_names([format!("{name} [{unit}]: {what}")]))
-            .map_err(rr)
-    }
-
-    /// Static content of a capsule, once before its first frame: series styling, mesh topology,
-    /// and (for the first capsule) the membrane solver series and the σ2 legend.
-    fn begin_capsule(&mut self, f: &super::MeshFrame<'_>) -> Result<()> {
-        if self.capsules_seen.contains(&f.id) {
+    fn mark_from_history(&mut self, id: usize) -> Result<()> {
+        if self.marked.contains(&id) {
             return Ok(());
         }
-        self.capsules_seen.push(f.id);
-        for (suffix, unit, what) in paths::CAPSULE_SERIES {
-            self.style_series(&paths::capsule_series(f.id, suffix), unit, what)?;
+        self.marked.push(id);
+        let log = std::mem::take(&mut self.history);
+        if let Ok(p) = crate::analysis::passage::passage(&log, id, None) {
+            mark_passage(&self.rec, &log, &p)?;
         }
-        let tri: Vec<[u32; 3]> = f.triangles.iter().map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect();
-        self.rec
-            .log_static(paths::capsule_mesh(f.id), &Mesh3D::update_fields().with_triangle_indices(tri))
-            .map_err(rr)?;
+        // keep the other capsules' history
+        self.history = log;
+        let prefix = format!("capsule/{id}/");
+        self.history.series.retain(|k, _| !k.starts_with(&prefix));
+        Ok(())
+    }
+
+    /// Static content of a capsule, once: series styling (its colour), the σ2 legend.
+    fn begin_capsule(&mut self, id: usize) -> Result<()> {
+        if self.capsules_seen.contains(&id) {
+            return Ok(());
+        }
+        self.capsules_seen.push(id);
+        for (suffix, unit, what) in paths::CAPSULE_SERIES {
+            style_series(&self.rec, &paths::capsule_series(id, suffix), unit, what, Some(capsule_color(id)))?;
+        }
+        style_markers(&self.rec, id)?;
         if self.capsules_seen.len() == 1 {
-            for (name, unit, what) in paths::MEMBRANE_SOLVER_SERIES {
-                self.style_series(name, unit, what)?;
-            }
-            let [lo, hi] = self.sigma2_range;
+            let [lo, hi] = self.display.sigma2_range;
             let legend = format!(
                 "Membranes coloured by the larger principal tension σ2 (Gs), per vertex the area-weighted mean \
                  of its triangles. Colour map: viridis, fixed range [{lo:.3}, {hi:.3}] Gs for the whole run \
-                 (dark = {lo:.3} or below, yellow = {hi:.3} or above). White points: current centroids, \
-                 labelled with the capsule number; lines: the centroid track."
+                 (dark = {lo:.3} or below, yellow = {hi:.3} or above).\n\nPoints: current centroids, labelled \
+                 with the capsule number; lines: the centroid tracks (one colour per capsule, as in the time \
+                 series). Plane z = 0: the speed slice (see Slice colours). Walls translucent."
             );
             self.rec.log_static(paths::MESH_LEGEND, &rerun::TextDocument::new(legend)).map_err(rr)?;
         }
         Ok(())
     }
 
-    /// One membrane frame: topology once (static), then vertex positions and σ2 colours; the
-    /// centroid as a labelled point and the recent track (bounded length).
+    /// One membrane frame: topology once (static), then vertex positions, σ2 colours and
+    /// (optionally) normals; the centroid as a labelled point; the track's last block.
     pub fn mesh(&mut self, step: u64, t: f64, f: &super::MeshFrame<'_>) -> Result<()> {
-        self.begin_capsule(f)?;
+        self.begin_capsule(f.id)?;
         let path = paths::capsule_mesh(f.id);
+        if !self.tracks.contains_key(&f.id) {
+            let tri: Vec<[u32; 3]> = f.triangles.iter().map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect();
+            self.rec.log_static(path.as_str(), &Mesh3D::update_fields().with_triangle_indices(tri)).map_err(rr)?;
+        }
         self.time(step, t);
         let pos: Vec<[f32; 3]> = f.positions.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
-        let [lo, hi] = self.sigma2_range;
-        let colors: Vec<rerun::Color> =
-            f.sigma2.iter().map(|&s| viridis(((s as f64 - lo) / (hi - lo)).clamp(0.0, 1.0))).collect();
-        self.rec
-            .log(path.as_str(), &Mesh3D::update_fields().with_vertex_positions(pos).with_vertex_colors(colors))
-            .map_err(rr)?;
+        let [lo, hi] = self.display.sigma2_range;
+        let colors: Vec<rerun::Color> = f.sigma2.iter().map(|&s| viridis((s as f64 - lo) / (hi - lo))).collect();
+        let mut m = Mesh3D::update_fields().with_vertex_positions(pos).with_vertex_colors(colors);
+        if !f.normals.is_empty() {
+            m = m.with_vertex_normals(f.normals.iter().map(|n| [n.x as f32, n.y as f32, n.z as f32]));
+        }
+        self.rec.log(path.as_str(), &m).map_err(rr)?;
         let c = [f.centroid[0] as f32, f.centroid[1] as f32, f.centroid[2] as f32];
         self.rec
             .log(
                 paths::capsule_centroid(f.id),
                 &rerun::Points3D::new([c])
-                    .with_radii([0.05])
+                    .with_radii([0.06])
                     .with_labels([format!("{}", f.id)])
                     .with_colors([rerun::Color::from_rgb(255, 255, 255)]),
             )
             .map_err(rr)?;
-        let track = self.tracks.entry(f.id).or_default();
-        track.push(c);
-        if track.len() > TRACK_POINTS {
-            track.remove(0);
-        }
-        self.rec
-            .log(paths::capsule_track(f.id), &rerun::LineStrips3D::new([track.clone()]).with_radii([0.015]))
-            .map_err(rr)
+        self.tracks.entry(f.id).or_default().push(&self.rec, f.id, c)
     }
 
-    /// Flush and close. For a live viewer that cannot be reached this returns an error that
-    /// callers report as a warning, after at most ~10 s.
-    pub fn finish(self) -> Result<()> {
+    /// Flush and close: marks the passages of capsules still in the domain, sends the buffered
+    /// series. For a live viewer that cannot be reached this returns an error that callers
+    /// report as a warning, after at most ~10 s.
+    pub fn finish(mut self) -> Result<()> {
+        for id in self.capsules_seen.clone() {
+            self.mark_from_history(id)?;
+        }
+        self.flush_scalars()?;
         let rec = self.rec;
         if !self.live {
             let r = rec.flush_with_timeout(Duration::from_secs(600));
@@ -346,4 +680,188 @@ impl RerunSink {
             )),
         }
     }
+}
+
+/// The capsule series [`crate::analysis::passage::passage`] reads.
+const PASSAGE_INPUTS: [&str; 7] =
+    ["speed", "reduced_area", "centroid_x", "centroid_y", "sigma2_max", "sigma2_mean", "wall_distance"];
+
+/// Static styling of a capsule's passage markers (points, not lines).
+pub fn style_markers(rec: &RecordingStream, id: usize) -> Result<()> {
+    for (name, _, what) in paths::PASSAGE_MARKERS {
+        let s = rerun::SeriesPoints::new()
+            .with_names([format!("capsule {id} {}", what.split(':').next().unwrap_or(what))])
+            .with_colors([capsule_color(id)])
+            .with_markers([rerun::components::MarkerShape::Diamond])
+            .with_marker_sizes([6.0]);
+        rec.log_static(paths::passage_marker(id, name), &s).map_err(rr)?;
+    }
+    Ok(())
+}
+
+/// The step of the sample of `s` nearest to time `t`.
+fn step_at(s: &Series, t: f64) -> i64 {
+    let i = s.t.partition_point(|&x| x < t).min(s.t.len().saturating_sub(1));
+    s.step.get(i).map_or(0, |&k| k as i64)
+}
+
+/// Mark one capsule's passage metrics: a point at each metric's time and value on its series
+/// ([`paths::PASSAGE_MARKERS`]) and the metrics as text (logged at the end of the series).
+pub fn mark_passage(rec: &RecordingStream, log: &Log, p: &Passage) -> Result<()> {
+    let id = p.capsule;
+    let speed = log.get(&paths::capsule_series(id, "speed"))?;
+    let mut marks = vec![("v_min", p.t0, p.v_min), ("v_max", p.t0 + p.t_vmax, p.v_max), ("a_max", p.t0 + p.t_amax, p.a_max)];
+    if let Some(v) = p.v_eq {
+        marks.push(("v_eq", p.t0 - crate::analysis::passage::EQ_LEAD, v));
+    }
+    for (name, t, v) in marks {
+        rec.set_time_sequence(paths::TIMELINE_STEP, step_at(speed, t));
+        rec.set_duration_secs(paths::TIMELINE_SIM, t);
+        rec.log(paths::passage_marker(id, name), &rerun::Scalars::single(v)).map_err(rr)?;
+    }
+    let o = |v: Option<f64>| v.map_or_else(|| "— (released after t0 − 5)".to_string(), |v| format!("{v:.4}"));
+    let text = format!(
+        "## Capsule {id}: passage metrics\n\n\
+         | metric | value |\n|---|---|\n\
+         | t0 (time of Vmin) | {:.3} a/U0 |\n| Veq (V at t0 − 5) | {} U0 |\n| Vmin | {:.4} U0 |\n\
+         | Vmin / Veq | {} |\n| Vmax (t0 + {:.2}) | {:.4} U0 |\n| Vmax / Veq | {} |\n\
+         | Amax (t0 + {:.2}) | {:.4} |\n| σ2 max peak | {:.4} Gs |\n| closest wall | {:.2} cells |\n\n\
+         Definitions: `src/analysis/passage.rs` (the study's conventions).",
+        p.t0,
+        o(p.v_eq),
+        p.v_min,
+        o(p.v_min_ratio),
+        p.t_vmax,
+        p.v_max,
+        o(p.v_max_ratio),
+        p.t_amax,
+        p.a_max,
+        p.sigma2_max_peak,
+        p.wall_distance_min
+    );
+    rec.set_time_sequence(paths::TIMELINE_STEP, step_at(speed, p.t0));
+    rec.set_duration_secs(paths::TIMELINE_SIM, p.t0);
+    let line = format!(
+        "capsule {id}: t0 = {:.3}, Vmin = {:.4} (Vmin/Veq {}), Vmax = {:.4} at t0 + {:.2} (Vmax/Veq {}), Amax = {:.4} at t0 + {:.2}, σ2 peak {:.3} Gs",
+        p.t0,
+        p.v_min,
+        o(p.v_min_ratio),
+        p.v_max,
+        p.t_vmax,
+        o(p.v_max_ratio),
+        p.a_max,
+        p.t_amax,
+        p.sigma2_max_peak
+    );
+    rec.log(paths::PASSAGE_LOG, &rerun::TextLog::new(line)).map_err(rr)?;
+    let (t_last, s_last) = (speed.t.last().copied().unwrap_or(p.t0), speed.step.last().copied().unwrap_or(0));
+    rec.set_time_sequence(paths::TIMELINE_STEP, s_last as i64);
+    rec.set_duration_secs(paths::TIMELINE_SIM, t_last);
+    rec.log(paths::capsule_passage(id), &rerun::TextDocument::from_markdown(text)).map_err(rr)
+}
+
+/// Open a recording stream to `target` with `blueprint` as its default layout; `true` when live.
+pub fn open_stream(
+    target: &Target,
+    recording_id: &str,
+    blueprint: rerun::blueprint::Blueprint,
+) -> Result<(RecordingStream, bool)> {
+    let b = RecordingStreamBuilder::new("capsule_view").recording_id(recording_id).with_default_blueprint(blueprint);
+    let (rec, live) = match target {
+        Target::Save(p) => (b.save(p).map_err(rr)?, false),
+        Target::Spawn => (b.spawn().map_err(rr)?, true),
+        Target::Connect(addr) => {
+            let url = if addr.contains("://") { addr.clone() } else { format!("rerun+http://{addr}/proxy") };
+            (b.connect_grpc_opts(url).map_err(rr)?, true)
+        }
+    };
+    rec.set_log_time_enabled(false);
+    Ok((rec, live))
+}
+
+/// The duct walls as one static translucent mesh.
+pub fn log_walls(rec: &RecordingStream, geo: &Geometry) -> Result<()> {
+    let quads = wall_quads(geo);
+    let mut pos = Vec::with_capacity(quads.len() * 4);
+    let mut tri = Vec::with_capacity(quads.len() * 2);
+    for q in &quads {
+        let b = pos.len() as u32;
+        pos.extend(q.iter().map(|p| [p[0] as f32, p[1] as f32, p[2] as f32]));
+        tri.push([b, b + 1, b + 2]);
+        tri.push([b, b + 2, b + 3]);
+    }
+    rec.log_static(
+        paths::WALLS,
+        &Mesh3D::new(pos)
+            .with_triangle_indices(tri)
+            .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(170, 180, 200, 50)),
+    )
+    .map_err(rr)
+}
+
+/// Static styling (legend name, colour) of one scalar series.
+///
+/// The legend name is short (the panels' titles carry the quantity): `capsule <id>` for a
+/// capsule series, `pair <i>` for an interspacing, `<quantity> [unit]` otherwise; the meaning
+/// is in docs/recording.md.
+pub fn style_series(rec: &RecordingStream, name: &str, unit: &str, _what: &str, color: Option<rerun::Color>) -> Result<()> {
+    let mut parts = name.split('/');
+    let label = match (parts.next(), parts.next(), parts.next()) {
+        (Some("capsule"), Some(id), Some(q)) => format!("capsule {id} {q}"),
+        (Some("pair"), Some(i), _) => format!("pair {i}"),
+        _ => format!("{} [{unit}]", name.rsplit('/').next().unwrap_or(name)),
+    };
+    let mut s = rerun::SeriesLines::new().with_names([label]);
+    if let Some(c) = color {
+        s = s.with_colors([c]);
+    }
+    rec.log_static(name, &s).map_err(rr)
+}
+
+/// A centroid track cut into blocks of [`paths::TRACK_BLOCK`] segments: each new point re-logs
+/// only the last block, so the recording grows linearly with the number of points.
+#[derive(Default)]
+pub struct Track {
+    points: usize,
+    block: Vec<[f32; 3]>,
+}
+
+impl Track {
+    /// Append a point (at the stream's current time).
+    pub fn push(&mut self, rec: &RecordingStream, id: usize, c: [f32; 3]) -> Result<()> {
+        // point n closes segment n − 1, which belongs to block (n − 1) / TRACK_BLOCK
+        let n = self.points;
+        let k = n.saturating_sub(1) / paths::TRACK_BLOCK;
+        if n > 1 && (n - 1) % paths::TRACK_BLOCK == 0 {
+            // a new block starts where the last one ended
+            let last = self.block.last().copied();
+            self.block.clear();
+            self.block.extend(last);
+        }
+        self.block.push(c);
+        self.points += 1;
+        let strip = rerun::LineStrips3D::new([self.block.clone()]).with_radii([0.02]).with_colors([capsule_color(id)]);
+        rec.log(paths::capsule_track(id, k), &strip).map_err(rr)
+    }
+}
+
+/// The fluid part of a mid-plane image as rectangles (row_start, row_end, col_start, col_end) of
+/// consecutive image rows with the same fluid columns (the corner: its two arms; a duct: one).
+fn fluid_rectangles(plane: &MidPlane) -> Vec<(usize, usize, usize, usize)> {
+    let (w, h) = (plane.width, plane.height);
+    let extent = |row: usize| {
+        let r = &plane.speed[row * w..(row + 1) * w];
+        let first = r.iter().position(|v| !v.is_nan())?;
+        let last = r.iter().rposition(|v| !v.is_nan())?;
+        Some((first, last + 1))
+    };
+    let mut out: Vec<(usize, usize, usize, usize)> = Vec::new();
+    for row in 0..h {
+        let Some((c0, c1)) = extent(row) else { continue };
+        match out.last_mut() {
+            Some(r) if r.1 == row && r.2 == c0 && r.3 == c1 => r.1 = row + 1,
+            _ => out.push((row, row + 1, c0, c1)),
+        }
+    }
+    out
 }

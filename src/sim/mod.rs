@@ -35,7 +35,7 @@
 
 use crate::capsule::{Capsule, CapsuleParams, CapsuleScalars, Limits};
 use crate::case::{Case, GeometryKind, Initial, ReleaseSpec};
-use crate::diagnostics::{self, slice_size};
+use crate::diagnostics::{self, MidPlane};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Status;
 use crate::fluid::{slot_position, Fluid, FluidConfig};
@@ -135,7 +135,8 @@ pub struct Simulation {
     pub case: Case,
     pub fluid: Fluid,
     next_slice: f64,
-    slice_buf: Vec<f32>,
+    /// Mid-plane buffers, allocated by [`Simulation::run`] when a sink takes slices.
+    plane: Option<MidPlane>,
     pub dt_limit: DtLimit,
     dt_limit_prev: DtLimit,
     dt_prev: Option<f64>,
@@ -147,6 +148,7 @@ pub struct Simulation {
     pub max_near_wall: usize,
     next_mesh: f64,
     sigma_buf: Vec<f32>,
+    normal_buf: Vec<nalgebra::Vector3<f64>>,
     outline_buf: Vec<[f64; 4]>,
     release: Option<Release>,
     /// Capsules removed at the outlet by the last step (ids), for the observers.
@@ -212,7 +214,6 @@ impl Simulation {
                 None
             }
         };
-        let (w, h) = slice_size(&fluid.geo);
         let mut capsules = Vec::new();
         let mut release = None;
         if let Some(c) = &case.capsule {
@@ -241,7 +242,7 @@ impl Simulation {
             case: case.clone(),
             fluid,
             next_slice: 0.0,
-            slice_buf: vec![0.0; w * h],
+            plane: None,
             dt_limit: DtLimit::Cfl,
             dt_limit_prev: DtLimit::Cfl,
             dt_prev: None,
@@ -251,6 +252,7 @@ impl Simulation {
             max_near_wall: 0,
             next_mesh: 0.0,
             sigma_buf: Vec::new(),
+            normal_buf: Vec::new(),
             outline_buf: Vec::new(),
             release,
             removed: Vec::new(),
@@ -513,17 +515,23 @@ impl Simulation {
     pub fn run(&mut self, obs: &mut dyn Observer, progress: &mut dyn FnMut(&Progress)) -> Result<Summary> {
         let t_end = self.case.stop.t_end;
         let start = Instant::now();
-        let slices = obs.wants_slices() && self.case.output.slice_interval > 0.0;
+        let wants = obs.wants();
+        let slices = wants.slices.any() && self.case.output.slice_interval > 0.0;
+        if slices && self.plane.as_ref().is_none_or(|p| p.fields != wants.slices) {
+            self.plane = Some(MidPlane::new(&self.fluid.geo, wants.slices));
+        }
         let every = self.case.output.scalars_every;
         let first_step = self.fluid.steps;
         if slices {
             self.emit_slice(obs)?;
         }
-        let meshes = obs.wants_meshes() && self.case.output.mesh_interval > 0.0 && !self.capsules.is_empty();
+        let meshes = (wants.meshes || wants.outlines) && self.case.output.mesh_interval > 0.0;
         if meshes {
-            self.emit_meshes(obs)?;
+            self.emit_meshes(obs, &wants)?;
         }
-        self.emit_capsule_scalars(obs)?;
+        if wants.scalars {
+            self.emit_capsule_scalars(obs)?;
+        }
         let stop = loop {
             let dt = self.next_dt(t_end);
             let released_before = self.release.as_ref().map(|r| r.released);
@@ -538,7 +546,7 @@ impl Simulation {
             let step = f.steps;
             let done_time = f.time >= t_end * (1.0 - 1e-12);
             let mut steady = false;
-            if step.is_multiple_of(every) || done_time || released || self.all_exited() {
+            if wants.scalars && (step.is_multiple_of(every) || done_time || released || self.all_exited()) {
                 let mut s = diagnostics::fluid_scalars(f);
                 s.dt_limit = self.dt_limit.code();
                 obs.scalars(step, f.time, &s)?;
@@ -551,7 +559,7 @@ impl Simulation {
                 self.emit_slice(obs)?;
             }
             if meshes && self.fluid.time >= self.next_mesh * (1.0 - 1e-12) {
-                self.emit_meshes(obs)?;
+                self.emit_meshes(obs, &wants)?;
             }
             progress(&Progress {
                 step: self.fluid.steps,
@@ -599,11 +607,22 @@ impl Simulation {
         obs.capsules(self.fluid.steps, self.fluid.time, &s, [el, be, near as f64, s.len() as f64], &pairs)
     }
 
-    fn emit_meshes(&mut self, obs: &mut dyn Observer) -> Result<()> {
+    fn emit_meshes(&mut self, obs: &mut dyn Observer, wants: &crate::record::Wants) -> Result<()> {
         let (step, t) = (self.fluid.steps, self.fluid.time);
         for c in &self.capsules {
-            c.node_sigma2(&mut self.sigma_buf);
-            crate::membrane::geometry::plane_section(&c.mesh, &c.x, 0.0, &mut self.outline_buf)?;
+            self.sigma_buf.clear();
+            self.normal_buf.clear();
+            self.outline_buf.clear();
+            if wants.meshes {
+                c.node_sigma2(&mut self.sigma_buf);
+            }
+            if wants.meshes && wants.normals {
+                self.normal_buf.resize(c.x.len(), nalgebra::Vector3::zeros());
+                crate::membrane::geometry::node_normals(&c.mesh, &c.x, &mut self.normal_buf)?;
+            }
+            if wants.outlines {
+                crate::membrane::geometry::plane_section(&c.mesh, &c.x, 0.0, &mut self.outline_buf)?;
+            }
             let (cen, _, _) = c.moments();
             obs.mesh(
                 step,
@@ -613,6 +632,7 @@ impl Simulation {
                     triangles: c.mesh.triangles(),
                     positions: &c.x,
                     sigma2: &self.sigma_buf,
+                    normals: &self.normal_buf,
                     centroid: [cen.x, cen.y, cen.z],
                     outline: &self.outline_buf,
                 },
@@ -626,9 +646,10 @@ impl Simulation {
     }
 
     fn emit_slice(&mut self, obs: &mut dyn Observer) -> Result<()> {
-        let (w, h) = slice_size(&self.fluid.geo);
-        diagnostics::midplane_speed(&self.fluid, &mut self.slice_buf);
-        obs.slice(self.fluid.steps, self.fluid.time, w, h, &self.slice_buf)?;
+        if let Some(plane) = self.plane.as_mut() {
+            plane.update(&self.fluid);
+            obs.slice(self.fluid.steps, self.fluid.time, plane)?;
+        }
         let iv = self.case.output.slice_interval;
         while self.next_slice <= self.fluid.time * (1.0 + 1e-12) + 1e-12 {
             self.next_slice += iv;

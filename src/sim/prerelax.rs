@@ -53,13 +53,10 @@ pub fn duct_case(case: &Case) -> Result<Case> {
 struct Discard;
 
 impl Observer for Discard {
-    fn wants_slices(&self) -> bool {
-        false
+    fn wants(&self) -> crate::record::Wants {
+        crate::record::Wants::default()
     }
     fn scalars(&mut self, _: u64, _: f64, _: &crate::diagnostics::FluidScalars) -> Result<()> {
-        Ok(())
-    }
-    fn slice(&mut self, _: u64, _: f64, _: usize, _: usize, _: &[f32]) -> Result<()> {
         Ok(())
     }
 }

@@ -17,7 +17,6 @@ pub fn memory_recorders() -> Recorders {
         mcap: None,
         memory: Some(Vec::new()),
         capsule_memory: Some(Vec::new()),
-        speed_range: [0.0, 2.2],
     }
 }
 
