@@ -110,6 +110,8 @@ pub struct RerunSink {
     marked: Vec<usize>,
     /// Pressure and vorticity ranges once fixed.
     ranges_fixed: Option<([f64; 2], [f64; 2])>,
+    /// The first marked passage's window [t0 − 5, t0 + 10] (a/U0).
+    passage_window: Option<[f64; 2]>,
 }
 
 /// Viridis colour map at `x ∈ [0, 1]` (piecewise linear through 9 samples of the matplotlib
@@ -191,8 +193,14 @@ fn fluid_panels(capsules: bool) -> Vec<rerun::blueprint::ContainerLike> {
 /// Vmin/Vmax/Veq markers), A (Amax), σ2 max, the interspacings d and the volume drift, and a
 /// tab with the fluid and solver panels; without capsules, the fluid and solver panels.
 pub fn blueprint(d: &Display) -> rerun::blueprint::Blueprint {
+    blueprint_looping(d, None)
+}
+
+/// [`blueprint`], playing `window` (sim_time, a/U0) on a loop when given: the layout a finished
+/// recording is re-sent with, looping the first capsule's passage [t0 − 5, t0 + 10].
+pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::blueprint::Blueprint {
     use rerun::blueprint::{Blueprint, Grid, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TextLogView, TimePanel, Vertical, BlueprintPanel, SelectionPanel};
-    use rerun::blueprint::components::PanelState;
+    use rerun::blueprint::components::{LoopMode, PanelState, PlayState};
     let ids = 0..d.capsules;
     let mut slice_views: Vec<rerun::blueprint::ContainerLike> = Vec::new();
     let arrows = if d.slices.velocity { vec![format!("/{}", paths::SLICE_ARROWS)] } else { Vec::new() };
@@ -218,20 +226,12 @@ pub fn blueprint(d: &Display) -> rerun::blueprint::Blueprint {
     ]);
     let text = Tabs::new(tabs);
     let mut left: Vec<rerun::blueprint::ContainerLike> = vec![Spatial3DView::new("Scene").with_origin("/world").into()];
-    let mut shares = vec![4.0];
     match slice_views.len() {
         0 => {}
-        1 => {
-            left.extend(slice_views);
-            shares.push(2.5);
-        }
-        _ => {
-            left.push(Tabs::new(slice_views).into());
-            shares.push(2.5);
-        }
+        1 => left.extend(slice_views),
+        _ => left.push(Tabs::new(slice_views).into()),
     }
-    left.push(text.into());
-    shares.push(1.0);
+    let shares = if left.len() > 1 { vec![3.0, 2.0] } else { vec![1.0] };
     let left = Vertical::new(left).with_row_shares(shares);
     let right: rerun::blueprint::ContainerLike = if d.capsules == 0 {
         Grid::new(fluid_panels(false)).into()
@@ -269,12 +269,18 @@ pub fn blueprint(d: &Display) -> rerun::blueprint::Blueprint {
     };
     // the side panels start collapsed (more room for the views); the time cursor follows the
     // newest data (a live run as it computes; a file opens at its end)
-    Blueprint::new(Horizontal::new([left.into(), right]).with_column_shares([1.1, 1.0]))
+    let right = Vertical::new([right, text.into()]).with_row_shares([4.0, 1.3]);
+    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([1.1, 1.0]))
         .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
         .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-        .with_time_panel(
-            TimePanel::new().with_timeline(paths::TIMELINE_SIM).with_play_state(rerun::blueprint::components::PlayState::Following),
-        )
+        .with_time_panel(match window {
+            None => TimePanel::new().with_timeline(paths::TIMELINE_SIM).with_play_state(PlayState::Following),
+            Some([a, b]) => TimePanel::new()
+                .with_timeline(paths::TIMELINE_SIM)
+                .with_time_selection(rerun::time::TimeInt::from_secs(a)..=rerun::time::TimeInt::from_secs(b))
+                .with_loop_mode(LoopMode::Selection)
+                .with_play_state(PlayState::Playing),
+        })
 }
 
 impl RerunSink {
@@ -291,6 +297,7 @@ impl RerunSink {
             history: Log::default(),
             marked: Vec::new(),
             ranges_fixed: None,
+            passage_window: None,
         }
     }
 
@@ -485,7 +492,7 @@ impl RerunSink {
         let field = [&plane.speed, &plane.pressure, &plane.u].into_iter().find(|f| !f.is_empty());
         let Some(field) = field else { return Ok(()) };
         let rgba: Vec<u8> = field.iter().flat_map(|v| if v.is_nan() { [64, 64, 70, 255] } else { [0, 0, 0, 0] }).collect();
-        let img = rerun::Image::from_rgba32(rgba, [plane.width as u32, plane.height as u32]).with_draw_order(5.0).with_opacity(1.0);
+        let img = rerun::Image::from_rgba32(rgba, [plane.width as u32, plane.height as u32]).with_draw_order(5.0).with_opacity(0.99);
         self.rec.log_static(paths::SLICE_SOLID, &img).map_err(rr)
     }
 
@@ -586,6 +593,10 @@ impl RerunSink {
         let log = std::mem::take(&mut self.history);
         if let Ok(p) = crate::analysis::passage::passage(&log, id, None) {
             mark_passage(&self.rec, &log, &p)?;
+            let lead = crate::analysis::passage::EQ_LEAD;
+            let start = log.get(&paths::capsule_series(id, "speed")).ok().and_then(|s| s.t.first().copied());
+            let a = (p.t0 - lead).max(start.unwrap_or(0.0));
+            self.passage_window.get_or_insert([a, p.t0 + crate::analysis::passage::OVERSHOOT_WINDOW]);
         }
         // keep the other capsules' history
         self.history = log;
@@ -657,6 +668,12 @@ impl RerunSink {
             self.mark_from_history(id)?;
         }
         self.flush_scalars()?;
+        if let (false, Some(w)) = (self.live, self.passage_window) {
+            // a finished file opens on the first passage, playing on a loop
+            blueprint_looping(&self.display, Some(w))
+                .send(&self.rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true })
+                .map_err(rr)?;
+        }
         let rec = self.rec;
         if !self.live {
             let r = rec.flush_with_timeout(Duration::from_secs(600));
@@ -674,7 +691,9 @@ impl RerunSink {
         });
         match rx.recv_timeout(Duration::from_secs(10)) {
             Ok(Ok(())) => Ok(()),
-            Ok(Err(e)) => Err(Error::Record(format!("flushing the live Rerun stream: {e}"))),
+            Ok(Err(e)) => Err(Error::Record(format!(
+                "the live Rerun viewer did not take all the data ({e}; is it running at that address?); the MCAP log is complete"
+            ))),
             Err(_) => Err(Error::Record(
                 "the live Rerun viewer did not take the data within 10 s (is it running at that address?); the MCAP log is complete".into(),
             )),
@@ -690,7 +709,7 @@ const PASSAGE_INPUTS: [&str; 7] =
 pub fn style_markers(rec: &RecordingStream, id: usize) -> Result<()> {
     for (name, _, what) in paths::PASSAGE_MARKERS {
         let s = rerun::SeriesPoints::new()
-            .with_names([format!("capsule {id} {}", what.split(':').next().unwrap_or(what))])
+            .with_names([format!("capsule {id} {}", what.split([':', ' ']).next().unwrap_or(what))])
             .with_colors([capsule_color(id)])
             .with_markers([rerun::components::MarkerShape::Diamond])
             .with_marker_sizes([6.0]);
