@@ -133,3 +133,50 @@ fn body_force_hook_drives_the_exact_flow_rate() {
     let q = section_flux(&f.geo, &lv, &f.vel[1], 0).0;
     assert!(q.abs() / (W * W) < 1e-3, "flow did not decay: {q}");
 }
+
+/// The mid-plane slice fields of the developed duct (the exact series on the faces) against the
+/// series: the speed on z = 0 (mean of the two cells at ±h/2) at second order, the vorticity
+/// ω_z = ∂v/∂x at second order inside (central differences) and first order in the cells next
+/// to the walls (one-sided); no in-plane velocity across the duct.
+#[test]
+fn midplane_slice_fields_match_the_series() {
+    use capsule_view::diagnostics::{MidPlane, SliceFields};
+    let p = DuctProfile::new(W);
+    let mut errs = Vec::new();
+    for cpd in [8u32, 16] {
+        let c = common::case(&format!(
+            "name = \"slice\"\n[physics]\nre = 1.0\n[geometry]\nkind = \"duct\"\nlength = 1.0\n[numerics]\ncells_per_diameter = {cpd}\n[stop]\nt_end = 1.0\n"
+        ));
+        let sim = capsule_view::sim::Simulation::from_case(&c).unwrap();
+        let fields = SliceFields { speed: true, velocity: true, pressure: false, vorticity: true };
+        let mut plane = MidPlane::new(&sim.fluid.geo, fields);
+        plane.update(&sim.fluid);
+        let (h, w) = (plane.h, plane.width);
+        let (mut e_speed, mut e_inner, mut e_wall, mut u_max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for row in 0..plane.height {
+            for px in 0..w {
+                let k = row * w + px;
+                let x = plane.corner[0] + (px as f64 + 0.5) * h;
+                let d = 1e-6;
+                let dvdx = (p.velocity(x + d, 0.0) - p.velocity(x - d, 0.0)) / (2.0 * d);
+                e_speed = e_speed.max((plane.speed[k] as f64 - p.velocity(x, 0.0)).abs());
+                let e = (plane.vorticity[k] as f64 - dvdx).abs();
+                if px == 0 || px == w - 1 {
+                    e_wall = e_wall.max(e);
+                } else {
+                    e_inner = e_inner.max(e);
+                }
+                u_max = u_max.max((plane.u[k] as f64).abs());
+            }
+        }
+        println!("cpd {cpd}: speed {e_speed:.3e}, vorticity inside {e_inner:.3e}, next to the walls {e_wall:.3e}, |u| {u_max:.1e}");
+        assert!(u_max < 1e-9, "no flow across the duct: {u_max}");
+        errs.push((e_speed, e_inner, e_wall));
+    }
+    let (a, b) = (errs[0], errs[1]);
+    assert!(a.0 / b.0 > 3.0, "speed error {:.3e} → {:.3e}: not second order", a.0, b.0);
+    assert!(a.1 / b.1 > 3.0, "vorticity error inside {:.3e} → {:.3e}: not second order", a.1, b.1);
+    assert!(a.2 / b.2 > 1.6, "vorticity error at the walls {:.3e} → {:.3e}: not first order", a.2, b.2);
+    // the wall shear rate of the duct is ≈ 5 U0/a: the errors are small against it
+    assert!(b.1 < 0.05 && b.2 < 1.0, "{b:?}");
+}

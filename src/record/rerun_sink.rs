@@ -226,12 +226,27 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
     ]);
     let text = Tabs::new(tabs);
     let mut left: Vec<rerun::blueprint::ContainerLike> = vec![Spatial3DView::new("Scene").with_origin("/world").into()];
+    // below: a close-up of the membranes (the view frames what it shows: meshes and centroids,
+    // not the tracks) beside the 2D slice view(s)
+    let mut lower: Vec<rerun::blueprint::ContainerLike> = Vec::new();
+    if d.capsules > 0 {
+        let close: Vec<String> = ids
+            .clone()
+            .flat_map(|i| [format!("/{}", paths::capsule_mesh(i)), format!("/{}", paths::capsule_centroid(i))])
+            .collect();
+        lower.push(Spatial3DView::new("Membranes (σ2)").with_origin("/world").with_contents(close).into());
+    }
     match slice_views.len() {
         0 => {}
-        1 => left.extend(slice_views),
-        _ => left.push(Tabs::new(slice_views).into()),
+        1 => lower.extend(slice_views),
+        _ => lower.push(Tabs::new(slice_views).into()),
     }
-    let shares = if left.len() > 1 { vec![3.0, 2.0] } else { vec![1.0] };
+    match lower.len() {
+        0 => {}
+        1 => left.extend(lower),
+        _ => left.push(Horizontal::new(lower).into()),
+    }
+    let shares = if left.len() > 1 { vec![1.0, 1.0] } else { vec![1.0] };
     let left = Vertical::new(left).with_row_shares(shares);
     let right: rerun::blueprint::ContainerLike = if d.capsules == 0 {
         Grid::new(fluid_panels(false)).into()
@@ -259,10 +274,15 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
         if d.capsules > 1 {
             panels.push(ts("d [a]", (0..d.capsules - 1).map(paths::pair_series)));
         }
-        panels.push(ts("(V − V0)/V0", per("volume_drift")));
-        panels.push(ts("wall gap [cells]", per("wall_distance")));
+        let health = vec![
+            ts("(V − V0)/V0", per("volume_drift")),
+            ts("wall gap [cells]", per("wall_distance")),
+            ts("smallest triangle angle [°]", per("min_angle")),
+            ts("near-wall nodes", per("near_wall")),
+        ];
         Tabs::new([
-            Grid::new(panels).with_name("Capsules").into(),
+            Vertical::new(panels).with_name("Capsules").into(),
+            Grid::new(health).with_name("Membrane health").into(),
             Grid::new(fluid_panels(true)).with_name("Fluid and solver").into(),
         ])
         .into()
@@ -524,7 +544,10 @@ impl RerunSink {
         }
         let white = rerun::Color::from_rgb(255, 255, 255);
         self.rec
-            .log(paths::SLICE_ARROWS, &rerun::Arrows2D::from_vectors(v2).with_origins(o2).with_colors([white]))
+            .log(
+                paths::SLICE_ARROWS,
+                &rerun::Arrows2D::from_vectors(v2).with_origins(o2).with_colors([white]).with_radii([0.3]),
+            )
             .map_err(rr)?;
         self.rec
             .log(
@@ -883,4 +906,57 @@ fn fluid_rectangles(plane: &MidPlane) -> Vec<(usize, usize, usize, usize)> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An L of fluid (image row 0 = highest y): a wide top band of 2 rows, a narrow arm below.
+    #[test]
+    fn fluid_rectangles_of_an_l() {
+        let (w, h) = (5, 4);
+        let mut speed = vec![f32::NAN; w * h];
+        for row in 0..h {
+            let cols = if row < 2 { 0..5 } else { 0..2 };
+            for c in cols {
+                speed[row * w + c] = 1.0;
+            }
+        }
+        let plane = MidPlane { width: w, height: h, speed, h: 0.5, ..Default::default() };
+        assert_eq!(fluid_rectangles(&plane), vec![(0, 2, 0, 5), (2, 4, 0, 2)]);
+    }
+
+    /// Track blocks hold every point once (plus the shared end point of the previous block),
+    /// and no block exceeds TRACK_BLOCK segments.
+    #[test]
+    fn track_blocks_partition_the_path() {
+        let (rec, storage) = RecordingStreamBuilder::new("t").memory().unwrap();
+        let mut t = Track::default();
+        let n = 3 * paths::TRACK_BLOCK + 5;
+        for i in 0..n {
+            t.push(&rec, 0, [i as f32, 0.0, 0.0]).unwrap();
+        }
+        rec.flush_blocking().unwrap();
+        let mut last: BTreeMap<String, Vec<f32>> = BTreeMap::new();
+        for msg in storage.take() {
+            if let rerun::log::LogMsg::ArrowMsg(_, a) = msg {
+                let c = rerun::log::Chunk::from_arrow_msg(&a).unwrap();
+                let d = rerun::LineStrips3D::descriptor_strips();
+                for b in c.iter_component::<rerun::components::LineStrip3D>(d.component) {
+                    last.insert(c.entity_path().to_string(), b[0].0.iter().map(|p| p.x()).collect());
+                }
+            }
+        }
+        assert_eq!(last.len(), 4);
+        let mut all: Vec<f32> = Vec::new();
+        for (k, pts) in last.values().enumerate() {
+            assert!(pts.len() <= paths::TRACK_BLOCK + 1);
+            if k > 0 {
+                assert_eq!(all.last(), pts.first(), "block {k} starts where block {} ended", k - 1);
+            }
+            all.extend(if k > 0 { &pts[1..] } else { &pts[..] });
+        }
+        assert_eq!(all, (0..n).map(|i| i as f32).collect::<Vec<_>>());
+    }
 }
