@@ -59,7 +59,10 @@ impl Rrd {
 
     /// Every row's batch of component `C` of `path`, in file order.
     fn rows<C: rerun::Component>(&self, path: &str, d: rerun::ComponentDescriptor) -> Vec<Vec<C>> {
-        self.get(path).iter().flat_map(|c| c.iter_component::<C>(d.component).map(|b| b.to_vec()).collect::<Vec<_>>()).collect()
+        self.get(path)
+            .iter()
+            .flat_map(|c| c.iter_component::<C>(d.component).map(|b| b.to_vec()).collect::<Vec<_>>())
+            .collect()
     }
 
     fn scalars(&self, path: &str) -> Vec<f64> {
@@ -146,7 +149,10 @@ fn capsule_run_recording_has_every_entity() {
     let blocks = (pos.len() - 1).div_ceil(paths::TRACK_BLOCK);
     let mut points = 0;
     for k in 0..blocks {
-        let strips = rrd.rows::<rerun::components::LineStrip3D>(&paths::capsule_track(0, k), rerun::LineStrips3D::descriptor_strips());
+        let strips = rrd.rows::<rerun::components::LineStrip3D>(
+            &paths::capsule_track(0, k),
+            rerun::LineStrips3D::descriptor_strips(),
+        );
         let last = strips.last().unwrap();
         assert!(last[0].0.len() <= paths::TRACK_BLOCK + 1);
         points += last[0].0.len() - usize::from(k > 0);
@@ -194,7 +200,10 @@ fn capsule_run_recording_has_every_entity() {
     assert_eq!(arrows.len(), fmt.len());
     let k = (case.output.slice_arrows / geo.h).round() as usize;
     assert!(arrows[0].len() * k * k <= fluid && arrows[0].len() * k * k * 2 >= fluid, "{} arrows", arrows[0].len());
-    assert_eq!(rrd.rows::<rerun::components::Vector3D>(paths::WORLD_SLICE_ARROWS, rerun::Arrows3D::descriptor_vectors()).len(), fmt.len());
+    assert_eq!(
+        rrd.rows::<rerun::components::Vector3D>(paths::WORLD_SLICE_ARROWS, rerun::Arrows3D::descriptor_vectors()).len(),
+        fmt.len()
+    );
     assert!(rrd.get(paths::SLICE_SOLID).iter().all(|c| c.is_static()));
 
     // --- scalar series equal to the MCAP's, passage markers equal to its metrics
@@ -211,7 +220,14 @@ fn capsule_run_recording_has_every_entity() {
     assert_eq!(entries.len(), 1);
     assert!(entries[0][0].as_str().contains(&format!("Vmin = {:.4}", p.v_min)));
     // removed at the outlet: one recursive clear
-    assert_eq!(rrd.rows::<rerun::components::ClearIsRecursive>(&paths::capsule_root(0), rerun::Clear::descriptor_is_recursive()).len(), 1);
+    assert_eq!(
+        rrd.rows::<rerun::components::ClearIsRecursive>(
+            &paths::capsule_root(0),
+            rerun::Clear::descriptor_is_recursive()
+        )
+        .len(),
+        1
+    );
 
     // --- every entity path is documented
     let doc = std::fs::read_to_string("docs/recording.md").unwrap();
@@ -255,14 +271,19 @@ fn replayed_log_has_the_series_markers_and_sections() {
     assert_eq!(rrd.scalars(&paths::passage_marker(0, "a_max")), vec![p.a_max]);
     // one section per mesh frame of the run, on z = 0, with the MCAP's segments
     let outline = &log.arrays[&paths::capsule_series(0, paths::OUTLINE_SERIES.0)];
-    let strips = rrd.rows::<rerun::components::LineStrip3D>(&paths::capsule_outline(0), rerun::LineStrips3D::descriptor_strips());
+    let strips = rrd
+        .rows::<rerun::components::LineStrip3D>(&paths::capsule_outline(0), rerun::LineStrips3D::descriptor_strips());
     assert_eq!(strips.len(), outline.len());
     for (s, (_, v)) in strips.iter().zip(outline) {
         assert_eq!(s.len() * 4, v.len());
         assert!(s.iter().all(|seg| seg.0.iter().all(|q| q.z() == 0.0)));
     }
-    assert_eq!(rrd.rows::<rerun::components::Text>(&paths::capsule_centroid(0), rerun::Points3D::descriptor_labels()).len(), outline.len());
-    let walls = rrd.rows::<rerun::components::TriangleIndices>(paths::WALLS, rerun::Mesh3D::descriptor_triangle_indices());
+    assert_eq!(
+        rrd.rows::<rerun::components::Text>(&paths::capsule_centroid(0), rerun::Points3D::descriptor_labels()).len(),
+        outline.len()
+    );
+    let walls =
+        rrd.rows::<rerun::components::TriangleIndices>(paths::WALLS, rerun::Mesh3D::descriptor_triangle_indices());
     assert!(walls.len() == 1 && walls[0].len() >= 12);
     assert!(rrd.chunks.contains_key(&format!("/{}", paths::capsule_track(0, 0))));
     let doc = std::fs::read_to_string("docs/recording.md").unwrap();

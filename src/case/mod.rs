@@ -650,7 +650,11 @@ impl Case {
         }
         for (i, f) in o.slice_fields.iter().enumerate() {
             if o.slice_fields[..i].contains(f) {
-                return Err(Error::case("output.slice_fields", format!("{f:?}"), "each of speed, pressure, vorticity at most once"));
+                return Err(Error::case(
+                    "output.slice_fields",
+                    format!("{f:?}"),
+                    "each of speed, pressure, vorticity at most once",
+                ));
             }
         }
         let s = &self.stop;

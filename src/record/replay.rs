@@ -118,7 +118,11 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
     // series
     for (name, s) in &log.series {
         let (unit, what) = describe(name);
-        let color = if name.starts_with("capsule/") || name.starts_with("pair/") { owner(name).map(capsule_color) } else { None };
+        let color = if name.starts_with("capsule/") || name.starts_with("pair/") {
+            owner(name).map(capsule_color)
+        } else {
+            None
+        };
         style_series(&rec, name, unit, what, color)?;
         send_series(&rec, name, s)?;
         stats.series += 1;
@@ -154,7 +158,10 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
             let c = [x as f32, y as f32, z as f32];
             rec.log(
                 paths::capsule_centroid(id),
-                &rerun::Points3D::new([c]).with_radii([0.06]).with_labels([format!("{id}")]).with_colors([capsule_color(id)]),
+                &rerun::Points3D::new([c])
+                    .with_radii([0.06])
+                    .with_labels([format!("{id}")])
+                    .with_colors([capsule_color(id)]),
             )
             .map_err(rr)?;
             track.push(&rec, id, c)?;

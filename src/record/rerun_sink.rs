@@ -199,8 +199,11 @@ pub fn blueprint(d: &Display) -> rerun::blueprint::Blueprint {
 /// [`blueprint`], playing `window` (sim_time, a/U0) on a loop when given: the layout a finished
 /// recording is re-sent with, looping the first capsule's passage [t0 − 5, t0 + 10].
 pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::blueprint::Blueprint {
-    use rerun::blueprint::{Blueprint, Grid, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TextLogView, TimePanel, Vertical, BlueprintPanel, SelectionPanel};
     use rerun::blueprint::components::{LoopMode, PanelState, PlayState};
+    use rerun::blueprint::{
+        Blueprint, BlueprintPanel, Grid, Horizontal, SelectionPanel, Spatial2DView, Spatial3DView, Tabs,
+        TextDocumentView, TextLogView, TimePanel, Vertical,
+    };
     let ids = 0..d.capsules;
     let mut slice_views: Vec<rerun::blueprint::ContainerLike> = Vec::new();
     let arrows = if d.slices.velocity { vec![format!("/{}", paths::SLICE_ARROWS)] } else { Vec::new() };
@@ -266,11 +269,7 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
         v.extend(markers("speed"));
         let mut a = per("reduced_area");
         a.extend(markers("reduced_area"));
-        let mut panels = vec![
-            ts("V [U0] ◆ Veq Vmin Vmax", v),
-            ts("A ◆ Amax", a),
-            ts("σ2 max [Gs]", per("sigma2_max")),
-        ];
+        let mut panels = vec![ts("V [U0] ◆ Veq Vmin Vmax", v), ts("A ◆ Amax", a), ts("σ2 max [Gs]", per("sigma2_max"))];
         if d.capsules > 1 {
             panels.push(ts("d [a]", (0..d.capsules - 1).map(paths::pair_series)));
         }
@@ -511,8 +510,11 @@ impl RerunSink {
     fn log_solid(&mut self, plane: &MidPlane) -> Result<()> {
         let field = [&plane.speed, &plane.pressure, &plane.u].into_iter().find(|f| !f.is_empty());
         let Some(field) = field else { return Ok(()) };
-        let rgba: Vec<u8> = field.iter().flat_map(|v| if v.is_nan() { [64, 64, 70, 255] } else { [0, 0, 0, 0] }).collect();
-        let img = rerun::Image::from_rgba32(rgba, [plane.width as u32, plane.height as u32]).with_draw_order(5.0).with_opacity(0.99);
+        let rgba: Vec<u8> =
+            field.iter().flat_map(|v| if v.is_nan() { [64, 64, 70, 255] } else { [0, 0, 0, 0] }).collect();
+        let img = rerun::Image::from_rgba32(rgba, [plane.width as u32, plane.height as u32])
+            .with_draw_order(5.0)
+            .with_opacity(0.99);
         self.rec.log_static(paths::SLICE_SOLID, &img).map_err(rr)
     }
 
@@ -752,7 +754,8 @@ fn step_at(s: &Series, t: f64) -> i64 {
 pub fn mark_passage(rec: &RecordingStream, log: &Log, p: &Passage) -> Result<()> {
     let id = p.capsule;
     let speed = log.get(&paths::capsule_series(id, "speed"))?;
-    let mut marks = vec![("v_min", p.t0, p.v_min), ("v_max", p.t0 + p.t_vmax, p.v_max), ("a_max", p.t0 + p.t_amax, p.a_max)];
+    let mut marks =
+        vec![("v_min", p.t0, p.v_min), ("v_max", p.t0 + p.t_vmax, p.v_max), ("a_max", p.t0 + p.t_amax, p.a_max)];
     if let Some(v) = p.v_eq {
         marks.push(("v_eq", p.t0 - crate::analysis::passage::EQ_LEAD, v));
     }
@@ -846,7 +849,13 @@ pub fn log_walls(rec: &RecordingStream, geo: &Geometry) -> Result<()> {
 /// The legend name is short (the panels' titles carry the quantity): `capsule <id>` for a
 /// capsule series, `pair <i>` for an interspacing, `<quantity> [unit]` otherwise; the meaning
 /// is in docs/recording.md.
-pub fn style_series(rec: &RecordingStream, name: &str, unit: &str, _what: &str, color: Option<rerun::Color>) -> Result<()> {
+pub fn style_series(
+    rec: &RecordingStream,
+    name: &str,
+    unit: &str,
+    _what: &str,
+    color: Option<rerun::Color>,
+) -> Result<()> {
     let mut parts = name.split('/');
     let label = match (parts.next(), parts.next(), parts.next()) {
         (Some("capsule"), Some(id), Some(q)) => format!("capsule {id} {q}"),

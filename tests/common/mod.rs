@@ -12,12 +12,7 @@ pub fn case(text: &str) -> Case {
 
 /// Recorders that keep scalars in memory only.
 pub fn memory_recorders() -> Recorders {
-    Recorders {
-        rerun: None,
-        mcap: None,
-        memory: Some(Vec::new()),
-        capsule_memory: Some(Vec::new()),
-    }
+    Recorders { rerun: None, mcap: None, memory: Some(Vec::new()), capsule_memory: Some(Vec::new()) }
 }
 
 /// Run a case to its stop rule with in-memory scalars.
