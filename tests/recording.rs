@@ -196,6 +196,23 @@ fn capsule_run_recording_has_every_entity() {
     }
     assert_eq!(cells, fluid);
     assert!(!rrd.chunks.contains_key(&format!("/{}/2", paths::WORLD_SLICE)));
+    // the optional fields: images of the same size, pressure falling along the flow
+    for path in [paths::SLICE_PRESSURE, paths::SLICE_VORTICITY] {
+        let f = rrd.rows::<rerun::components::ImageFormat>(path, rerun::DepthImage::descriptor_format());
+        assert_eq!(f.len(), fmt.len(), "{path}");
+        assert!(f.iter().all(|f| f[0].width == w as u32 && f[0].height == h as u32));
+    }
+    let pbuf =
+        rrd.rows::<rerun::components::ImageBuffer>(paths::SLICE_PRESSURE, rerun::DepthImage::descriptor_buffer());
+    let raw: &[u8] = &pbuf[1][0].0;
+    let pressure: Vec<f32> = raw.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    // along the primary arm's centre column, rows j = 0 (inlet) … the corner entrance
+    let arm_rows = geo.rows.iter().take_while(|r| r.x1 == geo.rows[0].x1).count();
+    let col = ((geo.rows[0].x0 + geo.rows[0].x1) / 2 - geo.x_extent().0) as usize;
+    let along: Vec<f32> = (0..arm_rows).map(|j| pressure[(h - 1 - j) * w + col]).collect();
+    println!("pressure along the primary arm (inlet → corner) at t = 0.5: {along:?}");
+    assert!(along.iter().all(|p| p.is_finite()));
+    assert!(along[0] > along[arm_rows - 1] + 5.0, "pressure must fall along the arm: {along:?}");
     let arrows = rrd.rows::<rerun::components::Vector2D>(paths::SLICE_ARROWS, rerun::Arrows2D::descriptor_vectors());
     assert_eq!(arrows.len(), fmt.len());
     let k = (case.output.slice_arrows / geo.h).round() as usize;
@@ -317,8 +334,12 @@ fn mcap_log_is_valid_and_documented() {
     }
     assert_eq!(indexed, stats.message_count);
     let opts = enumset::EnumSet::only(mcap::read::Options::ValidateChunkCrcs);
-    let streamed = mcap::MessageStream::new_with_options(&bytes, opts).unwrap().map(|m| m.unwrap()).count();
-    assert_eq!(streamed as u64, stats.message_count);
+    let mut streamed = 0u64;
+    for m in mcap::MessageStream::new_with_options(&bytes, opts).unwrap() {
+        m.unwrap();
+        streamed += 1;
+    }
+    assert_eq!(streamed, stats.message_count);
     // data and summary section CRCs (footer: opcode, length, summary_start, summary_offset_start, crc; then magic)
     let n = bytes.len();
     let footer = &bytes[n - 8 - 29..n - 8];

@@ -108,8 +108,11 @@ pub struct RerunSink {
     /// The capsule series the passage metrics need, kept until the capsule is marked.
     history: Log,
     marked: Vec<usize>,
-    /// Pressure and vorticity ranges once fixed.
-    ranges_fixed: Option<([f64; 2], [f64; 2])>,
+    /// Pressure and vorticity colour ranges once fixed from the data.
+    pressure_fixed: Option<[f64; 2]>,
+    vorticity_fixed: Option<[f64; 2]>,
+    /// The slice legend and the solid mask are logged (first slice).
+    legend_logged: bool,
     /// The first marked passage's window [t0 − 5, t0 + 10] (a/U0).
     passage_window: Option<[f64; 2]>,
 }
@@ -315,7 +318,9 @@ impl RerunSink {
             last_flush: Instant::now(),
             history: Log::default(),
             marked: Vec::new(),
-            ranges_fixed: None,
+            pressure_fixed: None,
+            vorticity_fixed: None,
+            legend_logged: false,
             passage_window: None,
         }
     }
@@ -409,17 +414,49 @@ impl RerunSink {
     }
 
     /// The fixed pressure and vorticity colour ranges: the case's, else from this (first) slice.
+    /// The pressure and vorticity colour ranges: the case's, else fixed from the first slice on
+    /// which the field is not uniform (a run from rest, or the pressure before the first step,
+    /// is uniform: those frames get a provisional ±1 around the value). The legend is (re)logged
+    /// whenever a range is fixed.
     fn slice_ranges(&mut self, plane: &MidPlane) -> Result<([f64; 2], [f64; 2])> {
-        if let Some(r) = self.ranges_fixed {
-            return Ok(r);
-        }
         let finite = |v: &[f32]| v.iter().filter(|x| x.is_finite()).map(|&x| x as f64).collect::<Vec<_>>();
-        let p = finite(&plane.pressure);
-        let (lo, hi) = p.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-        let pr = self.display.pressure_range.unwrap_or(if hi - lo > 1e-9 { [lo, hi] } else { [lo - 1.0, lo + 1.0] });
-        let pr = if pr[0].is_finite() { pr } else { [-1.0, 1.0] };
-        let w = finite(&plane.vorticity).iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let vr = self.display.vorticity_range.unwrap_or(if w > 1e-9 { [-w, w] } else { [-1.0, 1.0] });
+        let mut changed = !self.legend_logged;
+        let pr = match self.pressure_fixed.or(self.display.pressure_range) {
+            Some(r) => r,
+            None => {
+                let p = finite(&plane.pressure);
+                let (lo, hi) = p.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+                if hi - lo > 1e-9 {
+                    self.pressure_fixed = Some([lo, hi]);
+                    changed = true;
+                    [lo, hi]
+                } else if lo.is_finite() {
+                    [lo - 1.0, lo + 1.0]
+                } else {
+                    [-1.0, 1.0]
+                }
+            }
+        };
+        let vr = match self.vorticity_fixed.or(self.display.vorticity_range) {
+            Some(r) => r,
+            None => {
+                let w = finite(&plane.vorticity).iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                if w > 1e-9 {
+                    self.vorticity_fixed = Some([-w, w]);
+                    changed = true;
+                    [-w, w]
+                } else {
+                    [-1.0, 1.0]
+                }
+            }
+        };
+        if changed {
+            self.log_slice_legend(pr, vr)?;
+        }
+        Ok((pr, vr))
+    }
+
+    fn log_slice_legend(&mut self, pr: [f64; 2], vr: [f64; 2]) -> Result<()> {
         let d = &self.display;
         let mut legend = format!(
             "Mid-plane z = 0, one pixel per cell (image row 0 = highest y, column 0 = lowest x); pixels outside \
@@ -428,21 +465,25 @@ impl RerunSink {
              the 3D scene.\n",
             d.speed_range[0], d.speed_range[1]
         );
-        let src = |r: Option<[f64; 2]>| if r.is_some() { "case" } else { "first slice" };
+        let src = |case: Option<[f64; 2]>, fixed: Option<[f64; 2]>| match (case, fixed) {
+            (Some(_), _) => "fixed by the case",
+            (None, Some(_)) => "fixed from the first non-uniform slice",
+            (None, None) => "provisional: the field is uniform so far",
+        };
         if d.slices.pressure {
             legend += &format!(
-                "* pressure p [μU0/a]: plasma, fixed range [{:.3}, {:.3}] (from the {}).\n",
+                "* pressure p [μU0/a]: plasma, range [{:.3}, {:.3}] ({}).\n",
                 pr[0],
                 pr[1],
-                src(d.pressure_range)
+                src(d.pressure_range, self.pressure_fixed)
             );
         }
         if d.slices.vorticity {
             legend += &format!(
-                "* vorticity ω_z = ∂v/∂x − ∂u/∂y [U0/a]: spectral (diverging), fixed range [{:.3}, {:.3}] (from the {}).\n",
+                "* vorticity ω_z = ∂v/∂x − ∂u/∂y [U0/a]: spectral (diverging), range [{:.3}, {:.3}] ({}).\n",
                 vr[0],
                 vr[1],
-                src(d.vorticity_range)
+                src(d.vorticity_range, self.vorticity_fixed)
             );
         }
         if d.slices.velocity {
@@ -452,13 +493,13 @@ impl RerunSink {
             );
         }
         self.rec.log_static(paths::SLICE_LEGEND, &rerun::TextDocument::from_markdown(legend)).map_err(rr)?;
-        self.ranges_fixed = Some((pr, vr));
-        Ok((pr, vr))
+        self.legend_logged = true;
+        Ok(())
     }
 
     /// One mid-plane frame: the 2D images, the speed on z = 0 in 3D, the arrows.
     pub fn slice(&mut self, step: u64, t: f64, plane: &MidPlane) -> Result<()> {
-        if self.ranges_fixed.is_none() {
+        if !self.legend_logged {
             self.log_solid(plane)?;
         }
         let (pr, vr) = self.slice_ranges(plane)?;
@@ -883,7 +924,7 @@ impl Track {
         // point n closes segment n − 1, which belongs to block (n − 1) / TRACK_BLOCK
         let n = self.points;
         let k = n.saturating_sub(1) / paths::TRACK_BLOCK;
-        if n > 1 && (n - 1) % paths::TRACK_BLOCK == 0 {
+        if n > 1 && (n - 1).is_multiple_of(paths::TRACK_BLOCK) {
             // a new block starts where the last one ended
             let last = self.block.last().copied();
             self.block.clear();
