@@ -548,6 +548,19 @@ fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    // the stage profile of whatever ran (also of a run that stopped unstable)
+    let profile = sim.profile;
+    if let Some(m) = rec.mcap.as_mut() {
+        let mut meta: BTreeMap<String, String> = profile
+            .rows()
+            .iter()
+            .map(|(k, v)| (format!("{}_seconds", k.replace(' ', "_")), format!("{v:.6}")))
+            .collect();
+        meta.insert("steps".into(), sim.fluid.steps.to_string());
+        if let Err(e) = m.metadata("capsule-view profile", meta) {
+            eprintln!("error: writing the profile to the MCAP log: {e}");
+        }
+    }
     // flush everything whatever happened
     let warnings = rec.finish();
     match warnings {
@@ -559,6 +572,15 @@ fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
     out!("  simulated time        {:.4} a/U0", summary.sim_time);
     out!("  wall time             {:.2} s", summary.wall_seconds);
     out!("  cell updates / s      {:.3e} ({} cells)", summary.cell_updates_per_second, summary.cells);
+    let total = summary.profile.total().max(1e-12);
+    let stages: Vec<String> = summary
+        .profile
+        .rows()
+        .iter()
+        .filter(|(_, v)| *v > 0.0)
+        .map(|(k, v)| format!("{k} {v:.2} s ({:.0}%)", 100.0 * v / total))
+        .collect();
+    out!("  time by stage         {}", stages.join(", "));
     for c in &sim.capsules {
         if let Ok(s) = c.scalars() {
             out!(

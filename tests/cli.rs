@@ -127,7 +127,16 @@ fn smoke_run_records_and_replays() {
     // --- determinism: a second run writes the same MCAP
     let (rrd2, mcap2) = (tmp("smoke2.rrd"), tmp("smoke2.mcap"));
     run_smoke(&rrd2, &mcap2);
-    assert_eq!(std::fs::read(&mcap).unwrap(), std::fs::read(&mcap2).unwrap(), "MCAP not deterministic");
+    // the logs hold the same series and run metadata bit for bit (only the end-of-run stage
+    // profile, wall times, differs)
+    let (l1, l2) = (replay::read(&mcap).unwrap(), replay::read(&mcap2).unwrap());
+    assert_eq!(l1.metadata, l2.metadata);
+    assert_eq!(l1.series.keys().collect::<Vec<_>>(), l2.series.keys().collect::<Vec<_>>());
+    for (k, s) in &l1.series {
+        let o = &l2.series[k];
+        assert!(s.v == o.v && s.t == o.t && s.step == o.step, "series {k} differs between two runs");
+    }
+    assert!(!l1.profile.is_empty() && l1.profile.keys().eq(l2.profile.keys()));
     // the .rrd carries random chunk and row ids, so compare its content
     let (a, b) = (rrd_scalars(&rrd), rrd_scalars(&rrd2));
     assert!(a.get("/fluid/max_speed").is_some_and(|v| v.len() == n));

@@ -353,8 +353,29 @@ fn mcap_log_is_valid_and_documented() {
     let data_crc = u32::from_le_bytes(data_end[9..13].try_into().unwrap());
     assert_eq!(crc32fast::hash(&bytes[..summary_start - 13]), data_crc, "data section CRC");
 
-    // schemas and topics as docs/recording.md states them
+    // the stage profile written at the end of the run
     let doc = std::fs::read_to_string("docs/recording.md").unwrap();
+    let log = replay::read(&r.mcap).unwrap();
+    let secs = |k: &str| log.profile.get(k).and_then(|v| v.parse::<f64>().ok()).unwrap_or(-1.0);
+    for stage in [
+        "interpolation",
+        "membrane_elastic",
+        "membrane_bending",
+        "spreading",
+        "fluid_advection",
+        "fluid_viscous",
+        "fluid_projection",
+        "fluid_other",
+        "node_advance",
+        "checks",
+        "recording",
+    ] {
+        assert!(secs(&format!("{stage}_seconds")) >= 0.0, "profile has no {stage}: {:?}", log.profile);
+        assert!(doc.contains(&format!("`{stage}_seconds`")), "profile key {stage}_seconds not documented");
+    }
+    assert!(secs("fluid_viscous_seconds") > 0.0 && secs("recording_seconds") > 0.0);
+
+    // schemas and topics as docs/recording.md states them
     for ch in summary.channels.values() {
         let schema = ch.schema.as_ref().expect("every channel has a schema");
         assert!(doc.contains(&format!("`{}`", schema.name)), "schema {} not documented", schema.name);

@@ -24,6 +24,9 @@ impl Series {
 pub struct Log {
     pub series: BTreeMap<String, Series>,
     pub metadata: BTreeMap<String, String>,
+    /// The run's wall time by stage (metadata record `capsule-view profile`, written at the end
+    /// of a run: `<stage>_seconds`, `steps`); empty for a log cut short.
+    pub profile: BTreeMap<String, String>,
     /// Messages of more or fewer than one value (outlines): topic → (time, values), in order.
     pub arrays: BTreeMap<String, Vec<(f64, Vec<f64>)>>,
     /// The file ended inside a record (a run still writing, or cut short): the series hold
@@ -75,8 +78,10 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
         // the reader keeps yielding the same error on a truncated file: stop at the first one
         let Ok(rec) = rec else { break };
         if let mcap::records::Record::Metadata(md) = rec {
-            if md.name == "capsule-view" {
-                log.metadata.extend(md.metadata);
+            match md.name.as_str() {
+                "capsule-view" => log.metadata.extend(md.metadata),
+                "capsule-view profile" => log.profile.extend(md.metadata),
+                _ => {}
             }
         }
     }

@@ -160,6 +160,8 @@ pub struct Capsule {
     pub max_fold_angle: f64,
     /// Cumulative volume added by the correction, relative to V0.
     pub corrected: f64,
+    /// Wall time of the last force evaluation: [elastic (with the triangle checks), bending], s.
+    pub force_seconds: [f64; 2],
     grad: Vec<Vector3<f64>>,
 }
 
@@ -210,6 +212,7 @@ impl Capsule {
             volume_correction: false,
             max_fold_angle: 120.0,
             corrected: 0.0,
+            force_seconds: [0.0; 2],
             grad: Vec::new(),
             mesh,
         };
@@ -238,8 +241,11 @@ impl Capsule {
     /// Stage: membrane forces at the current positions (elastic + bending), and the triangle
     /// checks. Errors name the capsule and the triangle.
     pub fn compute_forces(&mut self, fluid: &Fluid) -> Result<()> {
+        let start = std::time::Instant::now();
         self.elastic.forces_par(&self.params.law, &self.x, &mut self.force, &mut self.triangles)?;
         self.check_triangles(fluid)?;
+        let elastic = start.elapsed().as_secs_f64();
+        self.force_seconds = [elastic, 0.0];
         if self.params.eb > 0.0 {
             match self.energy_bending.as_mut() {
                 Some(j) => j.forces(&self.mesh, &self.x, &mut self.bend_force),
@@ -249,6 +255,7 @@ impl Capsule {
             for (f, b) in self.force.iter_mut().zip(&self.bend_force) {
                 *f += b;
             }
+            self.force_seconds[1] = start.elapsed().as_secs_f64() - elastic;
         }
         Ok(())
     }

@@ -113,6 +113,12 @@ impl McapSink {
     }
 
     /// Write the summary and footer.
+    /// Write a metadata record (e.g. the run's stage profile at the end).
+    pub fn metadata(&mut self, name: &str, metadata: BTreeMap<String, String>) -> Result<()> {
+        let Some(w) = self.writer.as_mut() else { return Ok(()) };
+        w.write_metadata(&mcap::records::Metadata { name: name.into(), metadata }).map_err(|e| mcap_err(&self.path, e))
+    }
+
     pub fn finish(&mut self) -> Result<()> {
         if let Some(mut w) = self.writer.take() {
             w.finish().map_err(|e| mcap_err(&self.path, e))?;

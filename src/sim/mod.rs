@@ -93,6 +93,76 @@ pub struct Summary {
     pub cells: usize,
     pub cell_updates_per_second: f64,
     pub stop: StopReason,
+    /// Wall time by stage over this run.
+    pub profile: Profile,
+}
+
+/// Wall time by stage, summed over a run (seconds; the fluid stages as timed inside
+/// [`Fluid::step`], the rest around the calls of [`Simulation::step`] and [`Simulation::run`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Profile {
+    /// Node velocities from the grid.
+    pub interpolation: f64,
+    /// Elastic membrane forces and the triangle checks.
+    pub elastic: f64,
+    pub bending: f64,
+    /// Force density onto the grid (with zeroing the force arrays).
+    pub spreading: f64,
+    pub advection: f64,
+    /// The three implicit viscous solves.
+    pub viscous: f64,
+    /// Pressure solve and correction.
+    pub projection: f64,
+    /// The rest of the fluid step (boundary values, flux control, copies).
+    pub fluid_other: f64,
+    /// Node advance and stencil rebuild.
+    pub nodes: f64,
+    /// Capsule health checks, releases and removals, the stability check.
+    pub checks: f64,
+    /// Diagnostics, slices, meshes and the sinks (on this thread; Rerun's encoder threads run
+    /// beside it).
+    pub recording: f64,
+}
+
+impl Profile {
+    /// (stage, seconds), in step order.
+    pub fn rows(&self) -> [(&'static str, f64); 11] {
+        [
+            ("interpolation", self.interpolation),
+            ("membrane elastic", self.elastic),
+            ("membrane bending", self.bending),
+            ("spreading", self.spreading),
+            ("fluid advection", self.advection),
+            ("fluid viscous", self.viscous),
+            ("fluid projection", self.projection),
+            ("fluid other", self.fluid_other),
+            ("node advance", self.nodes),
+            ("checks", self.checks),
+            ("recording", self.recording),
+        ]
+    }
+
+    pub fn total(&self) -> f64 {
+        self.rows().iter().map(|r| r.1).sum()
+    }
+
+    /// The time spent since `earlier` (a copy of this profile taken then).
+    pub fn since(&self, earlier: &Profile) -> Profile {
+        let d = |a: f64, b: f64| a - b;
+        Profile {
+            interpolation: d(self.interpolation, earlier.interpolation),
+            elastic: d(self.elastic, earlier.elastic),
+            bending: d(self.bending, earlier.bending),
+            spreading: d(self.spreading, earlier.spreading),
+            advection: d(self.advection, earlier.advection),
+            viscous: d(self.viscous, earlier.viscous),
+            projection: d(self.projection, earlier.projection),
+            fluid_other: d(self.fluid_other, earlier.fluid_other),
+            nodes: d(self.nodes, earlier.nodes),
+            checks: d(self.checks, earlier.checks),
+            recording: d(self.recording, earlier.recording),
+        }
+    }
 }
 
 /// Progress report handed to the caller after every step.
@@ -155,6 +225,8 @@ pub struct Simulation {
     removed: Vec<usize>,
     /// Every removal so far: (id, time).
     pub exits: Vec<(usize, f64)>,
+    /// Wall time by stage since the simulation was built.
+    pub profile: Profile,
 }
 
 impl Simulation {
@@ -257,6 +329,7 @@ impl Simulation {
             release,
             removed: Vec::new(),
             exits: Vec::new(),
+            profile: Profile::default(),
         };
         // forces, velocities and membrane limits of the initial state, for the first output
         sim.interpolate()?;
@@ -330,18 +403,42 @@ impl Simulation {
 
     /// One time step of fluid and capsules, as the ordered stages of the module docs.
     pub fn step(&mut self, dt: f64) -> Result<()> {
+        let clock = Instant::now();
+        let lap = |since: &mut f64| {
+            let now = clock.elapsed().as_secs_f64();
+            let d = now - *since;
+            *since = now;
+            d
+        };
+        let mut t = 0.0;
         self.interpolate()?;
+        self.profile.interpolation += lap(&mut t);
         self.forces()?;
+        let _ = lap(&mut t);
+        for c in &self.capsules {
+            self.profile.elastic += c.force_seconds[0];
+            self.profile.bending += c.force_seconds[1];
+        }
         self.spread()?;
+        self.profile.spreading += lap(&mut t);
         let fluid = &mut self.fluid;
         // step on a rayon worker: its parallel loops then use the worker's own deque, and the
         // fluid step allocates nothing (tests/no_alloc.rs)
         rayon::scope(|_| fluid.step(dt));
+        let fluid_wall = lap(&mut t);
+        let st = self.fluid.times;
+        self.profile.advection += st.advection;
+        self.profile.viscous += st.viscous;
+        self.profile.projection += st.projection;
+        self.profile.fluid_other += (fluid_wall - st.advection - st.viscous - st.projection).max(0.0);
         self.dt_prev = Some(dt);
         let near = self.move_capsules(dt)?;
+        self.profile.nodes += lap(&mut t);
         self.max_near_wall = self.max_near_wall.max(near);
         self.check_capsules()?;
-        self.release_and_remove()
+        let r = self.release_and_remove();
+        self.profile.checks += lap(&mut t);
+        r
     }
 
     /// Stage 7: the release protocol (module docs); removed ids are kept for the observers.
@@ -522,6 +619,7 @@ impl Simulation {
         }
         let every = self.case.output.scalars_every;
         let first_step = self.fluid.steps;
+        let profile0 = self.profile;
         if slices {
             self.emit_slice(obs)?;
         }
@@ -538,7 +636,10 @@ impl Simulation {
             self.step(dt)?;
             // a release is always an output step: each capsule's first sample is its release state
             let released = self.release.as_ref().map(|r| r.released) != released_before;
+            let checks = Instant::now();
             self.check_stability()?;
+            self.profile.checks += checks.elapsed().as_secs_f64();
+            let outputs = Instant::now();
             for id in std::mem::take(&mut self.removed) {
                 obs.capsule_removed(self.fluid.steps, self.fluid.time, id)?;
             }
@@ -561,6 +662,7 @@ impl Simulation {
             if meshes && self.fluid.time >= self.next_mesh * (1.0 - 1e-12) {
                 self.emit_meshes(obs, &wants)?;
             }
+            self.profile.recording += outputs.elapsed().as_secs_f64();
             progress(&Progress {
                 step: self.fluid.steps,
                 time: self.fluid.time,
@@ -591,6 +693,7 @@ impl Simulation {
             cells,
             cell_updates_per_second: (cells as f64 * steps as f64) / wall.max(1e-9),
             stop,
+            profile: self.profile.since(&profile0),
         })
     }
 
