@@ -9,7 +9,7 @@
 //! metadata, and the default layout. Membrane meshes and flow slices are not in the log.
 
 use super::paths;
-use super::rerun_sink::{self, capsule_color, style_series, Display, Target, Track};
+use super::rerun_sink::{self, capsule_color, rr, step_at, style_series, Display, Target, Track};
 use crate::analysis::passage::{capsule_ids, passage};
 use crate::analysis::replay::{Log, Series};
 use crate::case::Case;
@@ -27,10 +27,6 @@ pub struct ReplayStats {
     pub passages: usize,
     /// Capsules without a passage, walls that could not be rebuilt, …
     pub notes: Vec<String>,
-}
-
-fn rr<E: std::fmt::Display>(e: E) -> Error {
-    Error::Record(e.to_string())
 }
 
 /// Unit and meaning of a series name, from [`paths`].
@@ -152,8 +148,7 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
         for (k, &t) in frames.iter().enumerate() {
             let at = |s: &Series| crate::analysis::passage::value_at(s, t);
             let (Some(x), Some(y), Some(z)) = (at(cx), at(cy), at(cz)) else { continue };
-            let step = cx.step.get(cx.t.partition_point(|&x| x < t).min(cx.t.len().saturating_sub(1))).copied();
-            rec.set_time_sequence(paths::TIMELINE_STEP, step.unwrap_or(0) as i64);
+            rec.set_time_sequence(paths::TIMELINE_STEP, step_at(cx, t));
             rec.set_duration_secs(paths::TIMELINE_SIM, t);
             let c = [x as f32, y as f32, z as f32];
             rec.log(

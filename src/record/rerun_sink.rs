@@ -161,7 +161,7 @@ pub fn capsule_color(id: usize) -> rerun::Color {
     rerun::Color::from_rgb(r, g, b)
 }
 
-fn rr<E: std::fmt::Display>(e: E) -> Error {
+pub(crate) fn rr<E: std::fmt::Display>(e: E) -> Error {
     Error::Record(e.to_string())
 }
 
@@ -419,37 +419,9 @@ impl RerunSink {
     /// is uniform: those frames get a provisional ±1 around the value). The legend is (re)logged
     /// whenever a range is fixed.
     fn slice_ranges(&mut self, plane: &MidPlane) -> Result<([f64; 2], [f64; 2])> {
-        let finite = |v: &[f32]| v.iter().filter(|x| x.is_finite()).map(|&x| x as f64).collect::<Vec<_>>();
-        let mut changed = !self.legend_logged;
-        let pr = match self.pressure_fixed.or(self.display.pressure_range) {
-            Some(r) => r,
-            None => {
-                let p = finite(&plane.pressure);
-                let (lo, hi) = p.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-                if hi - lo > 1e-9 {
-                    self.pressure_fixed = Some([lo, hi]);
-                    changed = true;
-                    [lo, hi]
-                } else if lo.is_finite() {
-                    [lo - 1.0, lo + 1.0]
-                } else {
-                    [-1.0, 1.0]
-                }
-            }
-        };
-        let vr = match self.vorticity_fixed.or(self.display.vorticity_range) {
-            Some(r) => r,
-            None => {
-                let w = finite(&plane.vorticity).iter().fold(0.0f64, |m, x| m.max(x.abs()));
-                if w > 1e-9 {
-                    self.vorticity_fixed = Some([-w, w]);
-                    changed = true;
-                    [-w, w]
-                } else {
-                    [-1.0, 1.0]
-                }
-            }
-        };
+        let (pr, p_new) = colour_range(&mut self.pressure_fixed, self.display.pressure_range, &plane.pressure, false);
+        let (vr, v_new) = colour_range(&mut self.vorticity_fixed, self.display.vorticity_range, &plane.vorticity, true);
+        let changed = !self.legend_logged || p_new || v_new;
         if changed {
             self.log_slice_legend(pr, vr)?;
         }
@@ -656,16 +628,15 @@ impl RerunSink {
             return Ok(());
         }
         self.marked.push(id);
-        let log = std::mem::take(&mut self.history);
-        if let Ok(p) = crate::analysis::passage::passage(&log, id, None) {
-            mark_passage(&self.rec, &log, &p)?;
+        let log = &self.history;
+        if let Ok(p) = crate::analysis::passage::passage(log, id, None) {
+            mark_passage(&self.rec, log, &p)?;
             let lead = crate::analysis::passage::EQ_LEAD;
             let start = log.get(&paths::capsule_series(id, "speed")).ok().and_then(|s| s.t.first().copied());
             let a = (p.t0 - lead).max(start.unwrap_or(0.0));
             self.passage_window.get_or_insert([a, p.t0 + crate::analysis::passage::OVERSHOOT_WINDOW]);
         }
-        // keep the other capsules' history
-        self.history = log;
+        // keep the other capsules' history only
         let prefix = format!("capsule/{id}/");
         self.history.series.retain(|k, _| !k.starts_with(&prefix));
         Ok(())
@@ -785,7 +756,7 @@ pub fn style_markers(rec: &RecordingStream, id: usize) -> Result<()> {
 }
 
 /// The step of the sample of `s` nearest to time `t`.
-fn step_at(s: &Series, t: f64) -> i64 {
+pub(crate) fn step_at(s: &Series, t: f64) -> i64 {
     let i = s.t.partition_point(|&x| x < t).min(s.t.len().saturating_sub(1));
     s.step.get(i).map_or(0, |&k| k as i64)
 }
@@ -935,6 +906,32 @@ impl Track {
         let strip = rerun::LineStrips3D::new([self.block.clone()]).with_radii([0.02]).with_colors([capsule_color(id)]);
         rec.log(paths::capsule_track(id, k), &strip).map_err(rr)
     }
+}
+
+/// The colour range of one slice field: the case's (`given`), else the one `fixed` from the data
+/// — [min, max], or ± max |v| when `symmetric` — on the first frame whose finite values are not
+/// uniform; before that a provisional ±1 around the value. Returns the range and whether it was
+/// fixed by this call.
+fn colour_range(
+    fixed: &mut Option<[f64; 2]>,
+    given: Option<[f64; 2]>,
+    data: &[f32],
+    symmetric: bool,
+) -> ([f64; 2], bool) {
+    if let Some(r) = fixed.or(given) {
+        return (r, false);
+    }
+    let (lo, hi) = data
+        .iter()
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x as f64), b.max(x as f64)));
+    let r = if symmetric { [-lo.abs().max(hi.abs()), lo.abs().max(hi.abs())] } else { [lo, hi] };
+    if r[1] - r[0] > 1e-9 && r[0].is_finite() {
+        *fixed = Some(r);
+        return (r, true);
+    }
+    let c = if symmetric || !lo.is_finite() { 0.0 } else { lo };
+    ([c - 1.0, c + 1.0], false)
 }
 
 /// The fluid part of a mid-plane image as rectangles (row_start, row_end, col_start, col_end) of
