@@ -44,15 +44,8 @@ enum Command {
     /// Run a case; writes a Rerun recording (or streams to a viewer) and an MCAP log.
     Run {
         case: PathBuf,
-        /// Save the Rerun recording to this .rrd file (default: recordings/<case>.rrd).
-        #[arg(long, conflicts_with_all = ["spawn", "connect"])]
-        save: Option<PathBuf>,
-        /// Spawn a Rerun viewer (the `rerun` executable on PATH) and stream to it.
-        #[arg(long, conflicts_with = "connect")]
-        spawn: bool,
-        /// Stream to a running viewer, e.g. 127.0.0.1:9876 or rerun+http://host:port/proxy.
-        #[arg(long)]
-        connect: Option<String>,
+        #[command(flatten)]
+        viewer: ViewerArgs,
         /// MCAP log path (default: beside the .rrd, or recordings/<case>.mcap when live).
         #[arg(long)]
         mcap: Option<PathBuf>,
@@ -71,17 +64,11 @@ enum Command {
     /// Turn an MCAP log into a Rerun recording for offline inspection: every scalar series
     /// (grouped per capsule and pair, passage metrics marked), centroid tracks, the membranes'
     /// mid-plane sections and the walls, with the default layout.
+    /// (Default output: beside the log, `<name>.replay.rrd`.)
     Replay {
         mcap: PathBuf,
-        /// Save to this .rrd file (default: beside the log, <name>.replay.rrd).
-        #[arg(long, conflicts_with_all = ["spawn", "connect"])]
-        save: Option<PathBuf>,
-        /// Spawn a Rerun viewer and stream to it.
-        #[arg(long, conflicts_with = "connect")]
-        spawn: bool,
-        /// Stream to a running viewer.
-        #[arg(long)]
-        connect: Option<String>,
+        #[command(flatten)]
+        viewer: ViewerArgs,
     },
     /// Benchmark a full fluid step on the corner (not a test).
     Bench {
@@ -138,6 +125,32 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         every: usize,
     },
+}
+
+/// Where the Rerun data go (`run`, `replay`).
+#[derive(Args)]
+struct ViewerArgs {
+    /// Save the Rerun recording to this .rrd file (run: default recordings/<case>.rrd).
+    #[arg(long, conflicts_with_all = ["spawn", "connect"])]
+    save: Option<PathBuf>,
+    /// Spawn a Rerun viewer (the `rerun` executable on PATH) and stream to it.
+    #[arg(long, conflicts_with = "connect")]
+    spawn: bool,
+    /// Stream to a running viewer, e.g. 127.0.0.1:9876 or rerun+http://host:port/proxy.
+    #[arg(long)]
+    connect: Option<String>,
+}
+
+impl ViewerArgs {
+    /// The target these flags name, saving to `default` when none is given.
+    fn target(&self, default: PathBuf) -> Target {
+        match (&self.save, self.spawn, &self.connect) {
+            (_, true, _) => Target::Spawn,
+            (_, false, Some(a)) => Target::Connect(a.clone()),
+            (Some(p), false, None) => Target::Save(p.clone()),
+            (None, false, None) => Target::Save(default),
+        }
+    }
 }
 
 #[derive(Args)]
@@ -226,26 +239,19 @@ fn dispatch(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::Run { case, save, spawn, connect, mcap, over, t_end, plain, no_record } => {
+        Command::Run { case, viewer, mcap, over, t_end, plain, no_record } => {
             let mut c = load(&case, &over)?;
             if let Some(t) = t_end {
                 c.stop.t_end = t;
                 c.validate()?;
             }
-            let sinks = if no_record { None } else { Some(Sinks { save, spawn, connect, mcap }) };
+            let sinks = if no_record { None } else { Some(Sinks { viewer, mcap }) };
             run(&c, sinks, plain)
         }
-        Command::Replay { mcap, save, spawn, connect } => {
-            let target = match (save, spawn, connect) {
-                (_, true, _) => Target::Spawn,
-                (_, false, Some(a)) => Target::Connect(a),
-                (Some(p), false, None) => Target::Save(p),
-                (None, false, None) => {
-                    let name = mcap.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-                    let stem = name.strip_suffix(".mcap").unwrap_or(&name);
-                    Target::Save(mcap.with_file_name(format!("{stem}.replay.rrd")))
-                }
-            };
+        Command::Replay { mcap, viewer } => {
+            let name = mcap.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+            let stem = name.strip_suffix(".mcap").unwrap_or(&name);
+            let target = viewer.target(mcap.with_file_name(format!("{stem}.replay.rrd")));
             let log = capsule_view::analysis::replay::read(&mcap)?;
             let s = capsule_view::record::replay::to_rerun(&log, &target)?;
             out!(
@@ -414,9 +420,7 @@ fn dispatch(cli: Cli) -> Result<()> {
 
 /// The sink flags of `run`.
 struct Sinks {
-    save: Option<PathBuf>,
-    spawn: bool,
-    connect: Option<String>,
+    viewer: ViewerArgs,
     mcap: Option<PathBuf>,
 }
 
@@ -470,10 +474,14 @@ fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
     let mut rec = Recorders::default();
     let mut rrd = None;
     let mut mcap_path = None;
-    if let Some(Sinks { save, spawn, connect, mcap }) = sinks {
+    if let Some(Sinks { viewer, mcap }) = sinks {
         let default_rrd = PathBuf::from("recordings").join(format!("{}.rrd", case.name));
-        let live = spawn || connect.is_some();
-        rrd = if live { None } else { Some(save.unwrap_or(default_rrd.clone())) };
+        let target = viewer.target(default_rrd.clone());
+        let live = !matches!(target, Target::Save(_));
+        rrd = match &target {
+            Target::Save(p) => Some(p.clone()),
+            _ => None,
+        };
         let mp = mcap.unwrap_or_else(|| rrd.as_ref().unwrap_or(&default_rrd).with_extension("mcap"));
         for p in rrd.iter().chain(std::iter::once(&mp)) {
             if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -481,12 +489,6 @@ fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
                     .with_context(|| format!("creating the output folder {}", dir.display()))?;
             }
         }
-        let target = match (&rrd, spawn, &connect) {
-            (Some(p), _, _) => Target::Save(p.clone()),
-            (None, true, _) => Target::Spawn,
-            (None, false, Some(a)) => Target::Connect(a.clone()),
-            (None, false, None) => Target::Save(default_rrd),
-        };
         rec.rerun = match RerunSink::open(&target, &case.name, Display::from_case(case)) {
             Ok(r) => Some(r),
             Err(e) if live => {
