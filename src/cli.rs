@@ -84,6 +84,47 @@ enum Command {
     },
     /// Benchmark membrane force evaluations (not a test).
     BenchMembrane(MembraneBench),
+    /// Stability stress matrix (not a test): Ca × Re × Δt multiplier × membrane level on a
+    /// short corner, plus an off-axis capsule and a train at d0 = 0.05; each point must finish
+    /// or stop with a diagnosis and leave readable outputs. Writes OUT/stress.{md,csv}.
+    BenchStress {
+        #[arg(long, default_value = "recordings/stress")]
+        out: PathBuf,
+        /// The reduced matrix of the CI test (4 points).
+        #[arg(long)]
+        reduced: bool,
+        /// Only the points whose name contains this.
+        #[arg(long)]
+        only: Option<String>,
+        /// Override every point's stop.t_end.
+        #[arg(long)]
+        t_end: Option<f64>,
+        /// Concurrent runs.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+    },
+    /// Run time against error (not a test): CASE at several resolutions, membrane levels and
+    /// Δt multipliers; wall time, peak memory, passage metrics and their errors against the
+    /// finest point. Writes OUT/accuracy.{md,csv} and OUT/accuracy_pareto.{png,svg}.
+    BenchAccuracy {
+        case: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, value_delimiter = ',', default_value = "8,16")]
+        cells_per_diameter: Vec<i64>,
+        #[arg(long, value_delimiter = ',', default_value = "3")]
+        levels: Vec<i64>,
+        /// Δt multipliers (scale cfl, membrane_cfl and dt_max).
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        dt: Vec<f64>,
+        /// Runs per point (the wall time is their median).
+        #[arg(long, default_value_t = 1)]
+        repeats: usize,
+        /// Explicit points CPD:LEVEL:DT instead of every combination of the three lists,
+        /// e.g. 8:3:1,16:3:1,16:4:1.
+        #[arg(long, value_delimiter = ',')]
+        points: Vec<String>,
+    },
     /// Passage metrics of every capsule of one or many runs: summary.json, summary.csv and the
     /// plots (PNG + SVG) in DIR (pairs and trains normalised by a single capsule's Veq at the
     /// same Re, Ca and resolution when that run is among the inputs; else by their own).
@@ -289,9 +330,9 @@ fn dispatch(cli: Cli) -> Result<()> {
                 let what = match o {
                     sweep::Outcome::Skipped => "complete (skipped)".to_string(),
                     sweep::Outcome::Finished { seconds } => format!("finished in {seconds:.1} s"),
-                    sweep::Outcome::Failed { code, last_line } => {
+                    sweep::Outcome::Failed { code, last_line, seconds } => {
                         failed += 1;
-                        format!("FAILED (exit {code:?}): {last_line}")
+                        format!("FAILED (exit {code:?}, after {seconds:.1} s): {last_line}")
                     }
                 };
                 out!("| {name} | {what} |");
@@ -382,6 +423,69 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::BenchStress { out, reduced, only, t_end, jobs } => {
+            use bench::stress;
+            let mut points = if reduced { stress::reduced() } else { stress::matrix() };
+            if let Some(o) = &only {
+                points.retain(|p| p.name.contains(o.as_str()));
+            }
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let rows = stress::run(&out, points, jobs, t_end)?;
+            let table = stress::table(&rows);
+            let md = bench::batch::markdown(&stress::HEADER, &table);
+            let bound = bench::batch::markdown(
+                &["Ca", "Re", "level", "largest dt × that finished", "first stop"],
+                &stress::boundary(&rows),
+            );
+            let reasons: String = rows
+                .iter()
+                .filter(|r| r.class != stress::Class::Finished)
+                .map(|r| format!("* `{}`: {}\n", r.point.name, r.reason))
+                .collect();
+            let text = format!("{md}\n{bound}\nDiagnoses:\n\n{reasons}");
+            bench::batch::write(&out, "stress.md", &text)?;
+            bench::batch::write(&out, "stress.csv", &bench::batch::csv(&stress::HEADER, &table))?;
+            out!("{text}");
+            let bad: Vec<&str> = rows.iter().filter(|r| !r.passes()).map(|r| r.point.name.as_str()).collect();
+            if !bad.is_empty() {
+                anyhow::bail!("{} of {} points failed the stress criterion: {}", bad.len(), rows.len(), bad.join(", "));
+            }
+            out!("all {} points finished or stopped with a diagnosis; outputs readable ({})", rows.len(), out.display());
+            Ok(())
+        }
+        Command::BenchAccuracy { case, out, cells_per_diameter, levels, dt, repeats, points } => {
+            use bench::accuracy;
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let pts = if points.is_empty() {
+                accuracy::points(&cells_per_diameter, &levels, &dt)
+            } else {
+                points.iter().map(|p| accuracy::Point::parse(p)).collect::<capsule_view::error::Result<Vec<_>>>()?
+            };
+            let rows = accuracy::run(&case, &out, &pts, repeats)?;
+            let mut text = bench::batch::markdown(&accuracy::HEADER, &accuracy::table(&rows));
+            if let Some((ns, p)) = accuracy::observed_order(&rows) {
+                let orders: Vec<String> = accuracy::METRICS
+                    .iter()
+                    .zip(p)
+                    .map(|(m, p)| p.map_or(format!("{m} — (not monotone)"), |p| format!("{m} {p:.2}")))
+                    .collect();
+                text.push_str(&format!(
+                    "\nObserved order from {} / {} / {} cells per diameter: {}\n",
+                    ns[0],
+                    ns[1],
+                    ns[2],
+                    orders.join(", ")
+                ));
+            }
+            bench::batch::write(&out, "accuracy.md", &text)?;
+            bench::batch::write(&out, "accuracy.csv", &bench::batch::csv(&accuracy::HEADER, &accuracy::table(&rows)))?;
+            let title = format!("{}: error against wall time", case.file_stem().map_or("case".into(), |s| s.to_string_lossy()));
+            if let Err(e) = accuracy::plot(&out, "accuracy_pareto", &title, &rows) {
+                eprintln!("warning: no plot: {e}");
+            }
+            out!("{text}");
+            Ok(())
+        }
         Command::Bench { cells_across, re, steps, repeats } => {
             let bw = bench::copy_bandwidth();
             out!("copy bandwidth (parallel, read+write): {:.2} GB/s", bw / 1e9);
@@ -467,6 +571,13 @@ fn run_metadata(case: &Case, n_across: usize) -> BTreeMap<String, String> {
         }
     }
     metadata
+}
+
+/// This process's peak resident memory (Linux: VmHWM of /proc/self/status), MB.
+fn peak_memory_mb() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb: f64 = s.lines().find_map(|l| l.strip_prefix("VmHWM:"))?.split_whitespace().next()?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
@@ -568,6 +679,9 @@ fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
     match warnings {
         Ok(w) => w.iter().for_each(|w| eprintln!("warning: {w}")),
         Err(e) => eprintln!("error: closing the MCAP log: {e}"),
+    }
+    if let Some(mb) = peak_memory_mb() {
+        out!("  peak memory           {mb:.0} MB");
     }
     let summary = result?;
     out!("done: {:?} after {} steps", summary.stop, summary.steps);

@@ -31,7 +31,7 @@ pub struct Job {
 /// sweep as the same flags.
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct Overrides {
-    /// Override numerics.cells_per_diameter (4, 8, 16, 32, 64, 128).
+    /// Override numerics.cells_per_diameter (4, 8, 12, 16, 24, 32, 48, 64, 96, 128).
     #[arg(long)]
     pub cells_per_diameter: Option<u32>,
     /// Override capsule.mesh_level (2..=5: 162, 642, 2562, 10242 nodes).
@@ -125,7 +125,7 @@ pub fn is_complete(job: &Job) -> bool {
 pub enum Outcome {
     Skipped,
     Finished { seconds: f64 },
-    Failed { code: Option<i32>, last_line: String },
+    Failed { code: Option<i32>, last_line: String, seconds: f64 },
 }
 
 /// Progress of one running job, parsed from the child's plain progress lines.
@@ -181,7 +181,7 @@ pub fn run(exe: &Path, list: &[Job], jobs: usize, over: &Overrides) -> Result<Ve
 }
 
 fn run_one(exe: &Path, job: &Job, over: &Overrides, threads: usize, bar: &indicatif::ProgressBar) -> Outcome {
-    let failed = |msg: String| Outcome::Failed { code: None, last_line: msg };
+    let failed = |msg: String| Outcome::Failed { code: None, last_line: msg, seconds: 0.0 };
     if let Some(dir) = job.rrd.parent() {
         if let Err(e) = std::fs::create_dir_all(dir) {
             return failed(format!("creating {}: {e}", dir.display()));
@@ -248,7 +248,7 @@ fn run_one(exe: &Path, job: &Job, over: &Overrides, threads: usize, bar: &indica
                 Err(e) => failed(format!("writing {}: {e}", job.done.display())),
             }
         }
-        Ok(st) => Outcome::Failed { code: st.code(), last_line: last },
+        Ok(st) => Outcome::Failed { code: st.code(), last_line: last, seconds: start.elapsed().as_secs_f64() },
         Err(e) => failed(format!("waiting for the run: {e}")),
     }
 }

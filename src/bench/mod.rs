@@ -2,6 +2,10 @@
 //! memory traffic by stage, effective bandwidth next to a copy bandwidth measured in the same
 //! run. A measurement, not a test.
 
+pub mod accuracy;
+pub mod batch;
+pub mod stress;
+
 use crate::case::{Case, GeometryKind, GeometrySpec, Initial, Numerics, Output, Physics, Stop};
 use crate::error::Result;
 use crate::fluid::StageTimes;
