@@ -450,7 +450,11 @@ fn dispatch(cli: Cli) -> Result<()> {
             if !bad.is_empty() {
                 anyhow::bail!("{} of {} points failed the stress criterion: {}", bad.len(), rows.len(), bad.join(", "));
             }
-            out!("all {} points finished or stopped with a diagnosis; outputs readable ({})", rows.len(), out.display());
+            out!(
+                "all {} points finished or stopped with a diagnosis; outputs readable ({})",
+                rows.len(),
+                out.display()
+            );
             Ok(())
         }
         Command::BenchAccuracy { case, out, cells_per_diameter, levels, dt, repeats, points } => {
@@ -479,7 +483,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             bench::batch::write(&out, "accuracy.md", &text)?;
             bench::batch::write(&out, "accuracy.csv", &bench::batch::csv(&accuracy::HEADER, &accuracy::table(&rows)))?;
-            let title = format!("{}: error against wall time", case.file_stem().map_or("case".into(), |s| s.to_string_lossy()));
+            let title =
+                format!("{}: error against wall time", case.file_stem().map_or("case".into(), |s| s.to_string_lossy()));
             if let Err(e) = accuracy::plot(&out, "accuracy_pareto", &title, &rows) {
                 eprintln!("warning: no plot: {e}");
             }

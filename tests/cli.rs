@@ -167,18 +167,13 @@ fn invalid_cases_name_the_field() {
         (base.replace("re = 50.0", "re = 0.0"), "physics.re"),
         (base.replace("re = 50.0", "re = -3.0"), "physics.re"),
         (base.replace("re = 50.0", "re = \"fast\""), "re"),
-        (base.replace("cells_per_diameter = 8", "cells_per_diameter = 20"), "numerics.cells_per_diameter"),
+        (base.replace("cells_per_diameter = 8", "cells_per_diameter = 12"), "numerics.cells_per_diameter"),
         (base.replace("inlet_length = 6.0", "inlet_length = 2.0"), "geometry.inlet_length"),
         (base.replace("outlet_length = 9.0", "outlet_length = 9.5"), "geometry.outlet_length"),
         (base.replace("[stop]", "[stop]\nspeed = 3"), "speed"),
         (base.replace("kind = \"corner\"", "kind = \"bend\""), "kind"),
         (base.replace("t_end = 1.0", "t_end = nan"), "stop.t_end"),
         (base.replace("[numerics]", "[numerics]\ncfl = 2.5"), "numerics.cfl"),
-        (
-            base.replace("cells_per_diameter = 8", "cells_per_diameter = 12")
-                .replace("outlet_length = 9.0", "outlet_length = 9.0\nmirror_z = true"),
-            "geometry.mirror_z",
-        ),
         (base.replace("[numerics]", "[numerics]\nmax_fold_angle = 10.0"), "numerics.max_fold_angle"),
         (base.replace("inlet_length = 6.0\n", ""), "geometry.inlet_length"),
         (base.replace("name = \"bad\"\n", ""), "name"),
@@ -198,25 +193,6 @@ fn invalid_cases_name_the_field() {
     let out = bin().args(["check", "no/such/case.toml"]).output().unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/case.toml"));
-}
-
-#[test]
-fn intermediate_resolutions_are_accepted() {
-    // 12 and 24 cells per diameter: 18 and 36 across, multigrid down to 9 across
-    let base = "name = \"mid\"\n[physics]\nre = 50.0\n[geometry]\nkind = \"corner\"\ninlet_length = 6.0\noutlet_length = 9.0\n[numerics]\ncells_per_diameter = 8\n[stop]\nt_end = 1.0\n";
-    for (cpd, mirror, across, levels) in [(12, false, "18", 2), (24, true, "36", 2), (24, false, "36", 3)] {
-        let text = base
-            .replace("cells_per_diameter = 8", &format!("cells_per_diameter = {cpd}"))
-            .replace("outlet_length = 9.0", &format!("outlet_length = 9.0\nmirror_z = {mirror}"));
-        let p = tmp(&format!("mid{cpd}{mirror}.toml"));
-        std::fs::write(&p, text).unwrap();
-        let out = bin().arg("check").arg(&p).output().unwrap();
-        let s = String::from_utf8_lossy(&out.stdout);
-        assert!(out.status.success(), "{cpd}: {}", String::from_utf8_lossy(&out.stderr));
-        assert!(s.contains(&format!("cells across (z)      {}", if mirror { "18" } else { across })), "{s}");
-        // the coarsest level is 9 cells across
-        assert!(s.contains(&format!("multigrid levels      {levels} (coarsest h = 0.333 a)")), "{s}");
-    }
 }
 
 #[test]

@@ -41,8 +41,7 @@ fn reduced_stress_matrix_finishes_or_diagnoses() {
     assert!(!stderr.contains("panicked"), "{stderr}");
 
     let csv = std::fs::read_to_string(dir.join("stress.csv")).unwrap();
-    let rows: Vec<Vec<String>> =
-        csv.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect();
+    let rows: Vec<Vec<String>> = csv.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect();
     assert_eq!(rows.len(), 4, "{csv}");
     let (mut finished, mut stopped) = (0, 0);
     for r in &rows {

@@ -101,7 +101,9 @@ fn variant(base: &toml::Table, p: &Point) -> toml::Table {
     let mut d = base.clone();
     batch::set(&mut d, "numerics.cells_per_diameter", p.cpd);
     batch::set(&mut d, "capsule.mesh_level", p.level);
-    let num = |key: &str, default: f64| d.get("numerics").and_then(|n| n.get(key)).and_then(|v| v.as_float()).unwrap_or(default);
+    let num = |key: &str, default: f64| {
+        d.get("numerics").and_then(|n| n.get(key)).and_then(|v| v.as_float()).unwrap_or(default)
+    };
     let defaults = crate::case::Numerics::default();
     let (cfl, dt_max) = (num("cfl", defaults.cfl), num("dt_max", defaults.dt_max));
     let mcfl: Vec<f64> = d
@@ -135,17 +137,8 @@ pub fn run(base_path: &Path, dir: &Path, pts: &[Point], repeats: usize) -> Resul
     let mut variants = Vec::new();
     let mut grids = Vec::new();
     for p in pts {
-        let mut d = variant(&base, p);
-        // a half grid that cannot coarsen (12 cells per diameter: 9 cells in z) runs whole: the
-        // mirror plane is exact to the solver tolerance (docs/results.md §2)
-        let mut text = toml::to_string(&d).map_err(|e| Error::Record(format!("case text: {e}")))?;
-        if let Err(Error::Case { field, .. }) = crate::case::Case::parse(&text, "variant") {
-            if field == "geometry.mirror_z" {
-                batch::set(&mut d, "geometry.mirror_z", false);
-                text = toml::to_string(&d).map_err(|e| Error::Record(format!("case text: {e}")))?;
-            }
-        }
-        let half = crate::case::Case::parse(&text, "variant").is_ok_and(|c| c.geometry.mirror_z);
+        let d = variant(&base, p);
+        let half = d.get("geometry").and_then(|g| g.get("mirror_z")).and_then(|v| v.as_bool()).unwrap_or(false);
         grids.push(if half { "half" } else { "full" });
         for r in 0..repeats.max(1) {
             let name = if r == 0 { p.name(&stem) } else { format!("{}_rep{r}", p.name(&stem)) };
@@ -165,9 +158,8 @@ pub fn run(base_path: &Path, dir: &Path, pts: &[Point], repeats: usize) -> Resul
         };
         let end = if first.failed() {
             let e = first.error.trim_start_matches("error: ");
-            let short = super::stress::parse_stop(e).map_or(e.to_string(), |(_, t, m)| {
-                format!("stopped at t = {t:.2}: {}", super::stress::limit_of(&m))
-            });
+            let short = super::stress::parse_stop(e)
+                .map_or(e.to_string(), |(_, t, m)| format!("stopped at t = {t:.2}: {}", super::stress::limit_of(&m)));
             if metrics.is_ok() {
                 format!("{short} (after the passage)")
             } else {
@@ -270,8 +262,21 @@ pub fn pareto(rows: &[Row]) -> Vec<usize> {
 }
 
 pub const HEADER: [&str; 15] = [
-    "cells/diameter", "grid", "level", "dt ×", "wall s (median)", "runs", "steps", "peak MB", "end", "Vmin/Veq", "Vmax/Veq", "Amax",
-    "σ2 max peak", "max rel. error", "Pareto",
+    "cells/diameter",
+    "grid",
+    "level",
+    "dt ×",
+    "wall s (median)",
+    "runs",
+    "steps",
+    "peak MB",
+    "end",
+    "Vmin/Veq",
+    "Vmax/Veq",
+    "Amax",
+    "σ2 max peak",
+    "max rel. error",
+    "Pareto",
 ];
 
 /// Table rows: metrics with their relative errors in brackets.

@@ -49,8 +49,7 @@ pub fn remove(doc: &mut toml::Table, path: &str) {
 /// Parse a case file's text into a table (the base of a batch).
 pub fn load_table(path: &Path) -> Result<toml::Table> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    text.parse::<toml::Table>()
-        .map_err(|e| Error::Parse { path: path.display().to_string(), message: e.to_string() })
+    text.parse::<toml::Table>().map_err(|e| Error::Parse { path: path.display().to_string(), message: e.to_string() })
 }
 
 /// Write the variants to `dir/cases/<name>.toml` and plan their runs (outputs in `dir`); every

@@ -68,7 +68,8 @@ pub struct Point {
 }
 
 fn base() -> Result<toml::Table> {
-    BASE.parse::<toml::Table>().map_err(|e| crate::error::Error::Parse { path: "bench-stress base".into(), message: e.to_string() })
+    BASE.parse::<toml::Table>()
+        .map_err(|e| crate::error::Error::Parse { path: "bench-stress base".into(), message: e.to_string() })
 }
 
 fn variant(p: &Point, t_end: Option<f64>) -> Result<toml::Table> {
@@ -218,11 +219,9 @@ fn assess(point: Point, rec: &RunRecord) -> Row {
         _ => Class::Other,
     };
     let reason = match class {
-        Class::Finished => done
-            .lines()
-            .find_map(|l| l.strip_prefix("done: "))
-            .map(str::to_string)
-            .unwrap_or_else(|| "finished".into()),
+        Class::Finished => {
+            done.lines().find_map(|l| l.strip_prefix("done: ")).map(str::to_string).unwrap_or_else(|| "finished".into())
+        }
         _ => stop.as_ref().map(|s| s.2.clone()).unwrap_or_else(|| rec.error.clone()),
     };
     let (mut last_step, mut last_time) = (None, None);
@@ -283,8 +282,19 @@ pub fn limit_of(reason: &str) -> &'static str {
 }
 
 pub const HEADER: [&str; 13] = [
-    "point", "kind", "Ca", "Re", "dt ×", "level", "outcome", "limit", "stop step", "stop t", "last recorded step",
-    "outputs", "wall s",
+    "point",
+    "kind",
+    "Ca",
+    "Re",
+    "dt ×",
+    "level",
+    "outcome",
+    "limit",
+    "stop step",
+    "stop t",
+    "last recorded step",
+    "outputs",
+    "wall s",
 ];
 
 /// Table rows (markdown/CSV) of the assessed points; the full reason follows in `reasons`.
@@ -331,7 +341,9 @@ pub fn boundary(rows: &[Row]) -> Vec<Vec<String>> {
             for &level in &LEVELS {
                 let pts: Vec<&Row> = rows
                     .iter()
-                    .filter(|r| r.point.kind == "matrix" && r.point.ca == ca && r.point.re == re && r.point.level == level)
+                    .filter(|r| {
+                        r.point.kind == "matrix" && r.point.ca == ca && r.point.re == re && r.point.level == level
+                    })
                     .collect();
                 if pts.is_empty() {
                     continue;
@@ -347,7 +359,14 @@ pub fn boundary(rows: &[Row]) -> Vec<Vec<String>> {
                     level.to_string(),
                     if ok > 0.0 { format!("{}", fmt_num(ok)) } else { "none".into() },
                     first_bad
-                        .map(|r| format!("×{}: {} at t = {:.2}", fmt_num(r.point.dt_mult), limit_of(&r.reason), r.stop_time.unwrap_or(f64::NAN)))
+                        .map(|r| {
+                            format!(
+                                "×{}: {} at t = {:.2}",
+                                fmt_num(r.point.dt_mult),
+                                limit_of(&r.reason),
+                                r.stop_time.unwrap_or(f64::NAN)
+                            )
+                        })
                         .unwrap_or_else(|| "—".into()),
                 ]);
             }

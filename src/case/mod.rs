@@ -66,9 +66,6 @@ fn default_count() -> usize {
     1
 }
 
-/// The grid resolutions accepted: cells across the duct (1.5 × these) = 3·2^k or 9·2^k.
-pub const CELLS_PER_DIAMETER: [u32; 10] = [4, 8, 12, 16, 24, 32, 48, 64, 96, 128];
-
 /// Smallest distance (a) between the inlet plane and a release centroid: one duct width, over
 /// which a capsule's disturbance of the inflow decays (docs/results.md, inlet check).
 pub const RELEASE_INLET_CLEARANCE: f64 = W;
@@ -593,11 +590,11 @@ impl Case {
         }
         let n = &self.numerics;
         let cpd = n.cells_per_diameter;
-        if !CELLS_PER_DIAMETER.contains(&cpd) {
+        if !(4..=128).contains(&cpd) || !cpd.is_power_of_two() {
             return Err(Error::case(
                 "numerics.cells_per_diameter",
                 cpd,
-                "one of 4, 8, 12, 16, 24, 32, 48, 64, 96, 128 (cells across the duct = 1.5 × that = 3·2^k or 9·2^k, so that every multigrid level stays face-aligned down to 3 or 9 cells across)",
+                "one of 4, 8, 16, 32, 64, 128 (cells across the duct = 1.5 × that = 3·2^k, so that every multigrid level stays face-aligned down to 3 cells across)",
             ));
         }
         // above ≈ 1 the explicit advection goes unstable; up to 2 is accepted for stress tests
@@ -614,20 +611,6 @@ impl Case {
         range("numerics.max_node_speed", n.max_node_speed, 0.0, false, 1e6, "0 < max_node_speed ≤ 1e6 (U0)")?;
         range("numerics.max_volume_drift", n.max_volume_drift, 0.0, false, 1.0, "0 < max_volume_drift ≤ 1")?;
         range("numerics.max_fold_angle", n.max_fold_angle, 30.0, true, 179.0, "30 ≤ max_fold_angle ≤ 179 (degrees)")?;
-        if self.geometry.mirror_z {
-            // the half grid has half the cells in z: 9 of them (12 cells per diameter) do not halve
-            let geo = self.geometry();
-            if geo.nz > 8 && geo.multigrid_hierarchy().len() < 2 {
-                return Err(Error::case(
-                    "geometry.mirror_z",
-                    "true",
-                    format!(
-                        "false with numerics.cells_per_diameter = {cpd}: the half grid's {} cells in z do not halve, so the multigrid would have a single level (use the full grid, or 8, 16, 24, 32 … cells per diameter)",
-                        geo.nz
-                    ),
-                ));
-            }
-        }
         if let Some(r) = &self.release {
             r.validate(self)?;
         }

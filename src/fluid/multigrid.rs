@@ -13,7 +13,7 @@
 //!   prolong linearly (weights 3/4, 1/4, the boundary value from the same descriptors as the
 //!   operator); face-type directions use full weighting (1/4, 1/2, 1/4) and linear interpolation.
 //! * Coarse operators are rediscretised on the coarse grid (spacing 2h). Levels stop when the
-//!   grid no longer halves exactly (3 cells across the duct for N = 3·2^k, 9 for N = 9·2^k).
+//!   grid no longer halves exactly (3 cells across the duct for N = 3·2^k).
 //! * Coarsest level: for the pressure (α = 0, fixed operator) a banded Cholesky factor computed
 //!   once ([`super::band`]); for the viscous problems conjugate gradients to 1e−12 relative
 //!   (with no-slip walls across the duct their coarsest operator is well conditioned, κ ≈ 6).
