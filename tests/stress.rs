@@ -26,6 +26,25 @@ fn entities(path: &Path) -> BTreeSet<String> {
     out
 }
 
+/// Fields of one CSV line (double-quoted fields may hold commas; "" is a quote).
+fn split_csv(line: &str) -> Vec<String> {
+    let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
 #[test]
 fn reduced_stress_matrix_finishes_or_diagnoses() {
     let dir = std::env::temp_dir().join(format!("capsule-view-stress-{}", std::process::id()));
@@ -41,7 +60,7 @@ fn reduced_stress_matrix_finishes_or_diagnoses() {
     assert!(!stderr.contains("panicked"), "{stderr}");
 
     let csv = std::fs::read_to_string(dir.join("stress.csv")).unwrap();
-    let rows: Vec<Vec<String>> = csv.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect();
+    let rows: Vec<Vec<String>> = csv.lines().skip(1).map(split_csv).collect();
     assert_eq!(rows.len(), 4, "{csv}");
     let (mut finished, mut stopped) = (0, 0);
     for r in &rows {
