@@ -78,6 +78,8 @@ pub struct RunRecord {
     pub wall_seconds: Option<f64>,
     /// The child's peak resident memory (its summary line), MB.
     pub peak_mb: Option<f64>,
+    /// The child's summary of a finished run (its `.done` marker), else empty.
+    pub summary: String,
     /// The error line of a failed run ("error: …"), else empty.
     pub error: String,
     /// The MCAP log read back, or why it could not be.
@@ -167,6 +169,7 @@ pub fn run(jobs: &[Job], concurrent: usize) -> Result<Vec<RunRecord>> {
             wall_seconds,
             peak_mb: number_after(&log_text, "peak memory").or_else(|| number_after(&done, "peak memory")),
             error,
+            summary: done,
             log,
             rrd: job.rrd.clone(),
             mcap: job.mcap.clone(),

@@ -211,7 +211,6 @@ pub fn decode_rrd(path: &Path) -> std::result::Result<usize, String> {
 
 fn assess(point: Point, rec: &RunRecord) -> Row {
     let stop = parse_stop(&rec.error);
-    let done = std::fs::read_to_string(rec.mcap.with_extension("done")).unwrap_or_default();
     let class = match (&rec.outcome, rec.exit_code()) {
         (Outcome::Finished { .. } | Outcome::Skipped, _) => Class::Finished,
         (_, Some(3)) if stop.is_some() => Class::Diagnosed,
@@ -219,9 +218,12 @@ fn assess(point: Point, rec: &RunRecord) -> Row {
         _ => Class::Other,
     };
     let reason = match class {
-        Class::Finished => {
-            done.lines().find_map(|l| l.strip_prefix("done: ")).map(str::to_string).unwrap_or_else(|| "finished".into())
-        }
+        Class::Finished => rec
+            .summary
+            .lines()
+            .find_map(|l| l.strip_prefix("done: "))
+            .map(str::to_string)
+            .unwrap_or_else(|| "finished".into()),
         _ => stop.as_ref().map(|s| s.2.clone()).unwrap_or_else(|| rec.error.clone()),
     };
     let (mut last_step, mut last_time) = (None, None);
