@@ -12,10 +12,14 @@ macro_rules! out {
 use capsule_view::bench;
 use capsule_view::case::Case;
 use capsule_view::error::Error;
-use capsule_view::record::mcap_sink::McapSink;
+use capsule_view::checkpoint::Checkpoint;
+use capsule_view::record::mcap_sink::{self, McapSink};
+use capsule_view::record::CheckpointTarget;
 use capsule_view::record::rerun_sink::{Display, RerunSink, Target};
 use capsule_view::record::Recorders;
-use capsule_view::sim::{Progress, Simulation};
+use capsule_view::sim::{Progress, Simulation, StopReason};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use capsule_view::sweep::{self, Overrides};
 use clap::{Args, Parser, Subcommand};
 use std::collections::BTreeMap;
@@ -60,6 +64,8 @@ enum Command {
         /// Write no recording and no log (timing runs: nothing is assembled for outputs).
         #[arg(long, conflicts_with_all = ["save", "spawn", "connect", "mcap"])]
         no_record: bool,
+        #[command(flatten)]
+        reliability: RunReliability,
     },
     /// Turn an MCAP log into a Rerun recording for offline inspection: every scalar series
     /// (grouped per capsule and pair, passage metrics marked), centroid tracks, the membranes'
@@ -194,6 +200,41 @@ impl ViewerArgs {
     }
 }
 
+/// Checkpoints, resume and the safety of a run's outputs (docs/reliability.md).
+#[derive(Args)]
+struct RunReliability {
+    /// Write a checkpoint every T of simulated time (a/U0), and at the end of the run.
+    #[arg(long, value_name = "T")]
+    checkpoint_every: Option<f64>,
+    /// Checkpoint file (default: beside the recording, <name>.ckpt). Ctrl-C always writes one.
+    #[arg(long, value_name = "PATH")]
+    checkpoint: Option<PathBuf>,
+    /// Continue the run saved in this checkpoint (of the same case; stop.t_end may be larger).
+    /// Writes new outputs (default <checkpoint name>.resume-<step>.{rrd,mcap}); the new MCAP
+    /// starts with the old log's messages up to the checkpoint, so it covers the whole run.
+    #[arg(long, value_name = "CKPT")]
+    resume: Option<PathBuf>,
+    /// Overwrite existing output files (.rrd, .mcap, checkpoint) instead of refusing.
+    #[arg(long)]
+    force: bool,
+    /// Flush the MCAP log and the Rerun file at least every this many seconds of wall time
+    /// (what a hard kill can lose).
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
+    flush_every: f64,
+}
+
+/// A run stopped by Ctrl-C (exit code 130), its checkpoint written.
+#[derive(Debug)]
+struct Interrupted(String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
 #[derive(Args)]
 struct MembraneBench {
     /// Icosphere levels (4 = 2562 nodes, 5 = 10242).
@@ -212,6 +253,9 @@ pub fn main() -> i32 {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("error: {e:#}");
+            if e.downcast_ref::<Interrupted>().is_some() {
+                return 130;
+            }
             match e.downcast_ref::<Error>() {
                 Some(Error::Case { .. }) | Some(Error::Parse { .. }) => 2,
                 Some(Error::Unstable { .. }) => 3,
@@ -280,14 +324,14 @@ fn dispatch(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::Run { case, viewer, mcap, over, t_end, plain, no_record } => {
+        Command::Run { case, viewer, mcap, over, t_end, plain, no_record, reliability } => {
             let mut c = load(&case, &over)?;
             if let Some(t) = t_end {
                 c.stop.t_end = t;
                 c.validate()?;
             }
             let sinks = if no_record { None } else { Some(Sinks { viewer, mcap }) };
-            run(&c, sinks, plain)
+            run(&c, &case, sinks, plain, &reliability)
         }
         Command::Replay { mcap, viewer } => {
             let name = mcap.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
@@ -585,27 +629,103 @@ fn peak_memory_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
+/// The file name of `p` without its last extension.
+fn stem(p: &Path) -> String {
+    p.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "run".into())
+}
+
+/// Refuse to overwrite an existing output file unless `--force`.
+fn refuse_existing(path: &Path, what: &str, force: bool) -> Result<()> {
+    if !force && path.exists() {
+        anyhow::bail!(
+            "{what} {} exists; pass --force to overwrite it, or choose another path (--save, --mcap, --checkpoint)",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// Create the folder of an output file.
+fn create_parent(p: &Path) -> Result<()> {
+    if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating the output folder {}", dir.display()))?;
+    }
+    Ok(())
+}
+
+fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &RunReliability) -> Result<()> {
     let resolved = case.resolve()?;
+    if !(rel.flush_every.is_finite() && rel.flush_every > 0.0) {
+        anyhow::bail!("--flush-every {}: allowed a finite number of seconds > 0", rel.flush_every);
+    }
+    if let Some(t) = rel.checkpoint_every.filter(|t| !(t.is_finite() && *t > 0.0)) {
+        anyhow::bail!("--checkpoint-every {t}: allowed a finite simulated time > 0 (a/U0)");
+    }
+    // the saved run to continue: read and checked before anything is written
+    let resumed = match &rel.resume {
+        Some(p) => {
+            let c = Checkpoint::read(p)?;
+            c.check_case(case, p)?;
+            if c.state.fluid.time >= case.stop.t_end * (1.0 - 1e-12) {
+                anyhow::bail!(
+                    "the checkpoint {} is at t = {} a/U0, not before stop.t_end = {}: pass a larger --t-end to extend the run",
+                    p.display(),
+                    c.state.fluid.time,
+                    case.stop.t_end
+                );
+            }
+            Some((p.clone(), c))
+        }
+        None => None,
+    };
+    let default_rrd = match &resumed {
+        Some((p, c)) => p.with_file_name(format!("{}.resume-{:06}.rrd", stem(p), c.state.fluid.steps)),
+        None => PathBuf::from("recordings").join(format!("{}.rrd", case.name)),
+    };
     let mut rec = Recorders::default();
     let mut rrd = None;
     let mut mcap_path = None;
-    if let Some(Sinks { viewer, mcap }) = sinks {
-        let default_rrd = PathBuf::from("recordings").join(format!("{}.rrd", case.name));
-        let target = viewer.target(default_rrd.clone());
-        let live = !matches!(target, Target::Save(_));
-        rrd = match &target {
-            Target::Save(p) => Some(p.clone()),
-            _ => None,
-        };
-        let mp = mcap.unwrap_or_else(|| rrd.as_ref().unwrap_or(&default_rrd).with_extension("mcap"));
-        for p in rrd.iter().chain(std::iter::once(&mp)) {
-            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating the output folder {}", dir.display()))?;
-            }
+    let mut target = None;
+    if let Some(Sinks { viewer, mcap }) = &sinks {
+        let t = viewer.target(default_rrd.clone());
+        if let Target::Save(p) = &t {
+            rrd = Some(p.clone());
         }
-        rec.rerun = match RerunSink::open(&target, &case.name, Display::from_case(case)) {
+        mcap_path = Some(mcap.clone().unwrap_or_else(|| rrd.as_ref().unwrap_or(&default_rrd).with_extension("mcap")));
+        target = Some(t);
+    }
+    let ckpt_path = rel.checkpoint.clone().unwrap_or_else(|| {
+        rrd.as_ref().or(mcap_path.as_ref()).unwrap_or(&default_rrd).with_extension("ckpt")
+    });
+    // nothing is overwritten unless asked (the checkpoint being resumed from may be reused)
+    if let Some(p) = &rrd {
+        refuse_existing(p, "the Rerun recording", rel.force)?;
+    }
+    if let Some(p) = &mcap_path {
+        refuse_existing(p, "the MCAP log", rel.force)?;
+    }
+    if resumed.as_ref().map(|(p, _)| p) != Some(&ckpt_path) {
+        refuse_existing(&ckpt_path, "the checkpoint", rel.force)?;
+    }
+    // the first part's log, up to the checkpoint, read before any file is created
+    let mut prefix = None;
+    if let (Some((_, c)), Some(_)) = (&resumed, &mcap_path) {
+        match c.mcap.as_ref().map(PathBuf::from) {
+            Some(old) if old.exists() => prefix = Some((old.clone(), mcap_sink::read_prefix(&old, c.state.fluid.steps)?)),
+            Some(old) => eprintln!(
+                "warning: the log of the first part ({}) is gone; the new log starts at step {}",
+                old.display(),
+                c.state.fluid.steps
+            ),
+            None => {}
+        }
+    }
+    for p in rrd.iter().chain(mcap_path.iter()).chain(std::iter::once(&ckpt_path)) {
+        create_parent(p)?;
+    }
+    if let (Some(target), Some(mp)) = (&target, &mcap_path) {
+        let live = !matches!(target, Target::Save(_));
+        rec.rerun = match RerunSink::open(target, &case.name, Display::from_case(case)) {
             Ok(r) => Some(r),
             Err(e) if live => {
                 eprintln!("warning: no Rerun viewer ({e}); the run goes on and writes the MCAP log only");
@@ -613,9 +733,20 @@ fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
             }
             Err(e) => return Err(e.into()),
         };
-        rec.mcap = Some(McapSink::create(&mp, run_metadata(case, resolved.n_across))?);
-        mcap_path = Some(mp);
+        let mut meta = run_metadata(case, resolved.n_across);
+        if let Some((p, c)) = &resumed {
+            meta.insert("resumed_from".into(), p.display().to_string());
+            meta.insert("resumed_at_step".into(), c.state.fluid.steps.to_string());
+        }
+        let mut m = McapSink::create(mp, meta)?;
+        if let Some((old, msgs)) = &prefix {
+            m.write_raw(msgs)?;
+            eprintln!("  copied {} messages of {} (steps ≤ {})", msgs.len(), old.display(), resume_step(&resumed));
+        }
+        rec.mcap = Some(m);
     }
+    rec.checkpoint = Some(CheckpointTarget { path: ckpt_path.clone(), case: case.clone(), written: 0 });
+    rec.flush_every = Some(std::time::Duration::from_secs_f64(rel.flush_every));
     let case_text = format!(
         "# {}\n\n{}\n\nRe = {}, {} cells across W = 3a (h = {:.4} a), {} fluid cells.",
         case.name, case.description, case.physics.re, resolved.n_across, resolved.h, resolved.cells
@@ -658,10 +789,35 @@ fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
             }
         }
     };
-    if let Some((r, t)) = case.release.as_ref().and_then(|r| r.prerelax.map(|t| (r, t))) {
-        eprintln!("  pre-relaxing the capsule in a periodic duct of length {} a to t = {t} a/U0", r.prerelax_length);
+    let mut sim = match resumed {
+        Some((p, c)) => {
+            eprintln!("  resuming from {} at step {}, t = {:.6} a/U0", p.display(), c.state.fluid.steps, c.state.fluid.time);
+            Simulation::resume(case, c.state)?
+        }
+        None => {
+            if let Some((r, t)) = case.release.as_ref().and_then(|r| r.prerelax.map(|t| (r, t))) {
+                eprintln!(
+                    "  pre-relaxing the capsule in a periodic duct of length {} a to t = {t} a/U0",
+                    r.prerelax_length
+                );
+            }
+            Simulation::from_case_reporting(case, &mut report)?
+        }
+    };
+    sim.checkpoint_every = rel.checkpoint_every;
+    // Ctrl-C (or SIGTERM): stop after the current step with a checkpoint; twice: quit at once
+    let stop_flag = Arc::new(AtomicBool::new(false));
+    let handler_flag = stop_flag.clone();
+    let handler = ctrlc::set_handler(move || {
+        if handler_flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: stopping after this step (a checkpoint is written); again to quit at once");
+    });
+    match handler {
+        Ok(()) => sim.interrupt = Some(stop_flag),
+        Err(e) => eprintln!("warning: no Ctrl-C handler ({e}); Ctrl-C ends the run without a checkpoint"),
     }
-    let mut sim = Simulation::from_case_reporting(case, &mut report)?;
     let result = sim.run(&mut rec, &mut report);
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -680,15 +836,34 @@ fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
         }
     }
     // flush everything whatever happened
-    let warnings = rec.finish();
-    match warnings {
-        Ok(w) => w.iter().for_each(|w| eprintln!("warning: {w}")),
-        Err(e) => eprintln!("error: closing the MCAP log: {e}"),
-    }
+    let closed = match rec.finish() {
+        Ok(w) => {
+            w.iter().for_each(|w| eprintln!("warning: {w}"));
+            Ok(())
+        }
+        Err(e) => Err(e),
+    };
     if let Some(mb) = peak_memory_mb() {
         out!("  peak memory           {mb:.0} MB");
     }
+    let written = rec.checkpoint.as_ref().map_or(0, |c| c.written);
     let summary = result?;
+    // a log that could not be closed (a full disk) fails the run
+    closed.context("closing the MCAP log")?;
+    if summary.stop == StopReason::Interrupted {
+        let mut msg = format!(
+            "interrupted at step {} (t = {:.6} a/U0): checkpoint {}; the recordings are closed and readable",
+            sim.fluid.steps,
+            sim.fluid.time,
+            ckpt_path.display()
+        );
+        msg.push_str(&format!(
+            "\n  continue with: capsule-view run {} --resume {}",
+            case_path.display(),
+            ckpt_path.display()
+        ));
+        return Err(Interrupted(msg).into());
+    }
     out!("done: {:?} after {} steps", summary.stop, summary.steps);
     out!("  simulated time        {:.4} a/U0", summary.sim_time);
     out!("  wall time             {:.2} s", summary.wall_seconds);
@@ -725,5 +900,13 @@ fn run(case: &Case, sinks: Option<Sinks>, plain: bool) -> Result<()> {
     if let Some(p) = &mcap_path {
         out!("  mcap log              {}", p.display());
     }
+    if written > 0 {
+        out!("  checkpoint            {} (written {written} times)", ckpt_path.display());
+    }
     Ok(())
+}
+
+/// The step of the checkpoint being resumed from (0 without one).
+fn resume_step(resumed: &Option<(PathBuf, Checkpoint)>) -> u64 {
+    resumed.as_ref().map_or(0, |(_, c)| c.state.fluid.steps)
 }

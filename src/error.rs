@@ -22,6 +22,9 @@ pub enum Error {
     Io { path: String, source: std::io::Error },
     #[error("MCAP: {0}")]
     Mcap(String),
+    /// A checkpoint that cannot be written, read or used for this case.
+    #[error("checkpoint {0}")]
+    Checkpoint(String),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

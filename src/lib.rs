@@ -40,6 +40,7 @@
 //!   shape diagnostics.
 //! * [`scene`] — duct, corner and shear-box geometries, the exact duct profile, wall surfaces.
 //! * [`sim`] — the time loop.
+//! * [`checkpoint`] — the run state in a versioned, checksummed file (resume).
 //! * [`diagnostics`] — pure functions of the state (scalars, the mid-plane slice).
 //! * [`record`] — Rerun and MCAP sinks; all paths and topics in [`record::paths`].
 //! * [`analysis`] — MCAP replay, passage metrics, run summaries and report plots.
@@ -55,6 +56,7 @@ pub mod analysis;
 pub mod bench;
 pub mod capsule;
 pub mod case;
+pub mod checkpoint;
 pub mod coupling;
 pub mod diagnostics;
 pub mod error;

@@ -201,6 +201,8 @@ fn run_one(exe: &Path, job: &Job, over: &Overrides, threads: usize, bar: &indica
         .arg("--mcap")
         .arg(&job.mcap)
         .arg("--plain")
+        // the sweep decided this case must run again: its old outputs are incomplete
+        .arg("--force")
         .args(over.args())
         .env("RAYON_NUM_THREADS", threads.to_string())
         .stdin(Stdio::null())

@@ -89,7 +89,7 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
 }
 
 /// Whether an MCAP read error means the file ends early (rather than bad content).
-fn is_truncation(e: &mcap::McapError) -> bool {
+pub fn is_truncation(e: &mcap::McapError) -> bool {
     let msg = e.to_string().to_lowercase();
     msg.contains("ended in the middle")
         || msg.contains("unexpected end")

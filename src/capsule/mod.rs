@@ -165,6 +165,33 @@ pub struct Capsule {
     grad: Vec<Vector3<f64>>,
 }
 
+/// What a checkpoint keeps of a capsule: the node positions, the reference (stress-free) state,
+/// the velocity history of the AB2 node update, V0 and the cumulative volume correction. The
+/// mesh topology, the elastic and bending operators and the stencils are rebuilt from these and
+/// the case; forces, curvatures and triangle states are recomputed by the next step before any
+/// use.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CapsuleState {
+    pub id: usize,
+    pub level: usize,
+    pub x: Vec<[f64; 3]>,
+    pub reference: Vec<[f64; 3]>,
+    pub mesh_positions: Vec<[f64; 3]>,
+    pub vel: Vec<[f64; 3]>,
+    pub vel_old: Vec<[f64; 3]>,
+    pub dt_old: Option<f64>,
+    pub volume0: f64,
+    pub corrected: f64,
+}
+
+fn to_arrays(v: &[Vector3<f64>]) -> Vec<[f64; 3]> {
+    v.iter().map(|p| [p.x, p.y, p.z]).collect()
+}
+
+fn to_vectors(v: &[[f64; 3]]) -> Vec<Vector3<f64>> {
+    v.iter().map(|p| Vector3::new(p[0], p[1], p[2])).collect()
+}
+
 fn unstable(fluid: &Fluid, message: String) -> Error {
     Error::Unstable { step: fluid.steps, time: fluid.time, message }
 }
@@ -216,6 +243,58 @@ impl Capsule {
             grad: Vec::new(),
             mesh,
         };
+        c.near_wall = c.stencils.update(fluid, &c.x)?;
+        Ok(c)
+    }
+
+    /// The state a checkpoint keeps ([`CapsuleState`]).
+    pub fn state(&self) -> CapsuleState {
+        CapsuleState {
+            id: self.id,
+            level: self.params.level,
+            x: to_arrays(&self.x),
+            reference: to_arrays(&self.mesh.reference),
+            mesh_positions: to_arrays(&self.mesh.positions),
+            vel: to_arrays(&self.vel),
+            vel_old: to_arrays(&self.vel_old),
+            dt_old: self.dt_old,
+            volume0: self.volume0,
+            corrected: self.corrected,
+        }
+    }
+
+    /// A capsule continued from a saved state, with the case's `params` (same mesh level) in
+    /// `fluid` (the stencils are rebuilt at the saved positions, as after the move that
+    /// produced them).
+    pub fn restore(s: &CapsuleState, params: CapsuleParams, fluid: &Fluid) -> Result<Capsule> {
+        if s.level != params.level {
+            return Err(Error::case("capsule.mesh_level", params.level, format!("{} (the checkpoint's)", s.level)));
+        }
+        let mut mesh = Mesh::sphere(params.level, 1.0)?;
+        let n = mesh.n_nodes();
+        for (what, len) in [
+            ("x", s.x.len()),
+            ("reference", s.reference.len()),
+            ("mesh positions", s.mesh_positions.len()),
+            ("vel", s.vel.len()),
+            ("vel_old", s.vel_old.len()),
+        ] {
+            if len != n {
+                return Err(Error::Geometry(format!(
+                    "checkpoint: capsule {} {what} has {len} nodes, a level-{} mesh {n}",
+                    s.id, params.level
+                )));
+            }
+        }
+        mesh.positions = to_vectors(&s.mesh_positions);
+        mesh.reference = to_vectors(&s.reference);
+        let mut c = Capsule::from_mesh(s.id, params, mesh, fluid)?;
+        c.x = to_vectors(&s.x);
+        c.vel = to_vectors(&s.vel);
+        c.vel_old = to_vectors(&s.vel_old);
+        c.dt_old = s.dt_old;
+        c.volume0 = s.volume0;
+        c.corrected = s.corrected;
         c.near_wall = c.stencils.update(fluid, &c.x)?;
         Ok(c)
     }

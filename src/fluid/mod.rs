@@ -126,6 +126,25 @@ impl Bdf2 {
     }
 }
 
+/// What a checkpoint keeps of the fluid: everything a step reads that the previous steps wrote
+/// (the two velocity levels and the advection history of SBDF2, the pressure, the last pressure
+/// increment — the initial guess of the next projection — the body force, Δt_{n−1}, the duct's
+/// driving gradient and the clock). The rest of [`Fluid`] is rebuilt from the case (geometry,
+/// multigrid hierarchies, inflow) or is scratch that every step overwrites before reading it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FluidState {
+    pub vel: [Vec<f64>; 3],
+    pub vel_old: [Vec<f64>; 3],
+    pub adv_old: [Vec<f64>; 3],
+    pub force: [Vec<f64>; 3],
+    pub p: Vec<f64>,
+    pub psi: Vec<f64>,
+    pub dt_old: Option<f64>,
+    pub drive: f64,
+    pub time: f64,
+    pub steps: u64,
+}
+
 /// The fluid state and its solvers; owns all scratch memory (no allocation in [`Fluid::step`]).
 pub struct Fluid {
     pub geo: Geometry,
@@ -209,6 +228,49 @@ impl Fluid {
             f.set_inlet(profile, flux)?;
         }
         Ok(f)
+    }
+
+    /// The state a checkpoint keeps ([`FluidState`]).
+    pub fn state(&self) -> FluidState {
+        FluidState {
+            vel: self.vel.clone(),
+            vel_old: self.vel_old.clone(),
+            adv_old: self.adv_old.clone(),
+            force: self.force.clone(),
+            p: self.p.clone(),
+            psi: self.psi.clone(),
+            dt_old: self.dt_old,
+            drive: self.drive,
+            time: self.time,
+            steps: self.steps,
+        }
+    }
+
+    /// Continue from a saved state of a fluid built from the same case (every array must have
+    /// this grid's length).
+    pub fn restore(&mut self, s: FluidState) -> Result<()> {
+        let check = |what: &str, got: usize, want: usize| {
+            if got == want {
+                Ok(())
+            } else {
+                Err(Error::Geometry(format!(
+                    "checkpoint: fluid array {what} has {got} values, this grid {want} (another grid or case)"
+                )))
+            }
+        };
+        for a in 0..3 {
+            let n = self.vel[a].len();
+            check("vel", s.vel[a].len(), n)?;
+            check("vel_old", s.vel_old[a].len(), n)?;
+            check("adv_old", s.adv_old[a].len(), n)?;
+            check("force", s.force[a].len(), n)?;
+        }
+        check("p", s.p.len(), self.p.len())?;
+        check("psi", s.psi.len(), self.psi.len())?;
+        let FluidState { vel, vel_old, adv_old, force, p, psi, dt_old, drive, time, steps } = s;
+        (self.vel, self.vel_old, self.adv_old, self.force, self.p, self.psi) = (vel, vel_old, adv_old, force, p, psi);
+        (self.dt_old, self.drive, self.time, self.steps) = (dt_old, drive, time, steps);
+        Ok(())
     }
 
     pub fn layout(&self, v: Var) -> &Layout {

@@ -42,6 +42,43 @@ pub fn decode_f64ma(buf: &[u8]) -> Option<Vec<f64>> {
     Some(data.chunks_exact(8).filter_map(|c| c.try_into().ok().map(f64::from_le_bytes)).collect())
 }
 
+/// One message of a log as stored (copied verbatim into a resumed run's log).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawMessage {
+    pub topic: String,
+    pub sequence: u32,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub data: Vec<u8>,
+}
+
+/// The capsule-view messages of the log at `path` whose step (sequence) is at most `last_step`,
+/// in file order; reads a log cut short by a hard kill up to its last whole chunk.
+pub fn read_prefix(path: &Path, last_step: u64) -> Result<Vec<RawMessage>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let err = |e: mcap::McapError| Error::Mcap(format!("{}: {e}", path.display()));
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).map_err(err)? {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) if crate::analysis::replay::is_truncation(&e) => break,
+            Err(e) => return Err(err(e)),
+        };
+        let ours = m.channel.schema.as_ref().is_some_and(|s| s.name == F64MA_NAME);
+        if !ours || u64::from(m.sequence) > last_step {
+            continue;
+        }
+        out.push(RawMessage {
+            topic: m.channel.topic.clone(),
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            data: m.data.to_vec(),
+        });
+    }
+    Ok(out)
+}
+
 /// Writer of the scalar log.
 pub struct McapSink {
     path: PathBuf,
@@ -51,8 +88,16 @@ pub struct McapSink {
     buf: Vec<u8>,
 }
 
+/// The error with its causes (mcap's I/O errors keep the OS reason, e.g. a full disk, as their
+/// source).
 fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
-    Error::Mcap(format!("{}: {e}", path.display()))
+    let mut msg = format!("{}: {e}", path.display());
+    let mut cause = std::error::Error::source(&e);
+    while let Some(c) = cause {
+        msg.push_str(&format!(": {c}"));
+        cause = c.source();
+    }
+    Error::Mcap(msg)
 }
 
 impl McapSink {
@@ -84,6 +129,27 @@ impl McapSink {
 
     /// Write a message of several values (e.g. an outline) on topic `name` at time `t`.
     pub fn write_values(&mut self, name: &str, step: u64, t: f64, values: &[f64]) -> Result<()> {
+        encode_f64ma(values, &mut self.buf);
+        let ns = (t * 1e9).round().max(0.0) as u64;
+        let header = |channel_id| mcap::records::MessageHeader {
+            channel_id,
+            sequence: step as u32,
+            log_time: ns,
+            publish_time: ns,
+        };
+        let buf = std::mem::take(&mut self.buf);
+        let r = self.write_message(name, header, &buf);
+        self.buf = buf;
+        r
+    }
+
+    /// Write one message on topic `/name` (the channel is added on first use).
+    fn write_message(
+        &mut self,
+        name: &str,
+        header: impl Fn(u16) -> mcap::records::MessageHeader,
+        data: &[u8],
+    ) -> Result<()> {
         let Some(w) = self.writer.as_mut() else { return Ok(()) };
         let path = &self.path;
         let id = match self.channels.get(name) {
@@ -95,13 +161,21 @@ impl McapSink {
                 id
             }
         };
-        encode_f64ma(values, &mut self.buf);
-        let ns = (t * 1e9).round().max(0.0) as u64;
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader { channel_id: id, sequence: step as u32, log_time: ns, publish_time: ns },
-            &self.buf,
-        )
-        .map_err(|e| mcap_err(path, e))
+        w.write_to_known_channel(&header(id), data).map_err(|e| mcap_err(path, e))
+    }
+
+    /// Copy messages of another log verbatim (same topics, steps, times and payloads).
+    pub fn write_raw(&mut self, msgs: &[RawMessage]) -> Result<()> {
+        for m in msgs {
+            let header = |channel_id| mcap::records::MessageHeader {
+                channel_id,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            };
+            self.write_message(m.topic.trim_start_matches('/'), header, &m.data)?;
+        }
+        Ok(())
     }
 
     /// Flush buffered chunks to the file (readable by a linear reader up to here).

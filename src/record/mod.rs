@@ -57,6 +57,11 @@ pub trait Observer {
     fn mesh(&mut self, _step: u64, _t: f64, _frame: &MeshFrame<'_>) -> Result<()> {
         Ok(())
     }
+    /// The run's state after a whole step whose outputs have all been handed over
+    /// (`--checkpoint-every`, the end of a run that checkpoints, an interrupt).
+    fn checkpoint(&mut self, _state: &crate::sim::SimState) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// One capsule's membrane at one output time.
@@ -83,6 +88,24 @@ pub struct Recorders {
     pub memory: Option<Vec<(u64, f64, FluidScalars)>>,
     /// Capsule scalars kept in memory (tests, summaries).
     pub capsule_memory: Option<Vec<(u64, f64, Vec<CapsuleScalars>)>>,
+    /// Where checkpoints go (the sinks are flushed first, so the recordings on disk reach at
+    /// least the checkpoint's step).
+    pub checkpoint: Option<CheckpointTarget>,
+    /// Checkpoints kept in memory (tests).
+    pub checkpoint_memory: Option<Vec<crate::sim::SimState>>,
+    /// Flush the MCAP log and the Rerun file at least this often (wall time), so that a hard
+    /// kill loses at most this much of the recordings (none: only at checkpoints and the end).
+    pub flush_every: Option<std::time::Duration>,
+    /// When the files were last flushed (set by [`Recorders::flush`]).
+    pub last_flush: Option<std::time::Instant>,
+}
+
+/// The checkpoint file of a run and what goes into it beside the state.
+pub struct CheckpointTarget {
+    pub path: std::path::PathBuf,
+    pub case: crate::case::Case,
+    /// Checkpoints written so far.
+    pub written: usize,
 }
 
 impl Recorders {
@@ -91,6 +114,19 @@ impl Recorders {
         if let Some(r) = self.rerun.as_mut() {
             r.begin(geo, case_text, walls)?;
         }
+        Ok(())
+    }
+
+    /// Write everything recorded so far to the files (the MCAP chunk in progress, the Rerun
+    /// buffers).
+    pub fn flush(&mut self) -> Result<()> {
+        if let Some(m) = self.mcap.as_mut() {
+            m.flush()?;
+        }
+        if let Some(r) = self.rerun.as_mut() {
+            r.flush()?;
+        }
+        self.last_flush = Some(std::time::Instant::now());
         Ok(())
     }
 
@@ -137,6 +173,12 @@ impl Observer for Recorders {
         if let Some(mem) = self.memory.as_mut() {
             mem.push((step, t, *s));
         }
+        if let Some(every) = self.flush_every {
+            let last = *self.last_flush.get_or_insert_with(std::time::Instant::now);
+            if last.elapsed() >= every {
+                self.flush()?;
+            }
+        }
         Ok(())
     }
 
@@ -181,6 +223,21 @@ impl Observer for Recorders {
         if let Some(r) = self.rerun.as_mut() {
             r.capsule_removed(step, t, id)?;
         }
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, state: &crate::sim::SimState) -> Result<()> {
+        if let Some(mem) = self.checkpoint_memory.as_mut() {
+            mem.push(state.clone());
+        }
+        if self.checkpoint.is_none() {
+            return Ok(());
+        }
+        self.flush()?;
+        let Some(target) = self.checkpoint.as_mut() else { return Ok(()) };
+        let mcap = self.mcap.as_ref().map(|m| m.path());
+        crate::checkpoint::write(&target.case, mcap, state, &target.path)?;
+        target.written += 1;
         Ok(())
     }
 

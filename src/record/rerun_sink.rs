@@ -697,6 +697,18 @@ impl RerunSink {
         self.tracks.entry(f.id).or_default().push(&self.rec, f.id, c)
     }
 
+    /// Send the buffered scalar series and, for a file, wait until everything logged so far is
+    /// written to it (a checkpoint, the periodic flush of a run: what a hard kill would lose).
+    pub fn flush(&mut self) -> Result<()> {
+        self.flush_scalars()?;
+        if !self.live {
+            self.rec
+                .flush_with_timeout(Duration::from_secs(60))
+                .map_err(|e| Error::Record(format!("flushing the Rerun file: {e}")))?;
+        }
+        Ok(())
+    }
+
     /// Flush and close: marks the passages of capsules still in the domain, sends the buffered
     /// series. For a live viewer that cannot be reached this returns an error that callers
     /// report as a warning, after at most ~10 s.

@@ -41,6 +41,8 @@ use crate::fluid::grid::Status;
 use crate::fluid::{slot_position, Fluid, FluidConfig};
 use crate::record::{MeshFrame, Observer};
 use crate::scene::{profile::DuctProfile, walls::wall_distance, W};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 pub mod prerelax;
@@ -53,6 +55,8 @@ pub enum StopReason {
     Steady,
     /// Every capsule of the release protocol has been released and removed at the outlet.
     AllExited,
+    /// [`Simulation::interrupt`] was raised (Ctrl-C): stopped at the end of a whole step.
+    Interrupted,
 }
 
 /// State of the release protocol.
@@ -176,7 +180,7 @@ pub struct Progress {
 }
 
 /// Which limit set the last Δt.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum DtLimit {
     Cfl,
     DtMax,
@@ -227,6 +231,58 @@ pub struct Simulation {
     pub exits: Vec<(usize, f64)>,
     /// Wall time by stage since the simulation was built.
     pub profile: Profile,
+    /// Hand a checkpoint ([`Observer::checkpoint`]) every this much simulated time, and at the
+    /// end of the run.
+    pub checkpoint_every: Option<f64>,
+    next_checkpoint: f64,
+    /// Raised from outside (Ctrl-C): the run stops after the current step, with a checkpoint.
+    pub interrupt: Option<Arc<AtomicBool>>,
+    /// Continued from a checkpoint: the outputs of the current step were recorded before.
+    resumed: bool,
+}
+
+/// Everything a run needs to continue bit for bit (checkpoints, [`crate::checkpoint`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SimState {
+    pub fluid: crate::fluid::FluidState,
+    pub capsules: Vec<crate::capsule::CapsuleState>,
+    /// Capsules released so far (release protocol).
+    pub released: Option<usize>,
+    pub exits: Vec<(usize, f64)>,
+    pub next_slice: f64,
+    pub next_mesh: f64,
+    pub next_checkpoint: f64,
+    pub dt_limit: DtLimit,
+    pub dt_prev: Option<f64>,
+    pub max_near_wall: usize,
+}
+
+/// The fluid solver of a case (geometry, multigrid, inflow), at rest.
+fn new_fluid(case: &Case) -> Result<Fluid> {
+    let geo = case.geometry();
+    let n = &case.numerics;
+    let periodic = case.geometry.kind == GeometryKind::Duct;
+    // the flux through the duct's cross-section (the half of it on a half grid)
+    let flux = if geo.mirror_z { 0.5 * W * W } else { W * W };
+    let cfg = FluidConfig {
+        re_a: case.re_a(),
+        visc_tol: n.visc_tol,
+        div_tol: n.div_tol,
+        max_cycles: n.max_cycles,
+        flux_target: periodic.then_some(flux),
+    };
+    let prof = DuctProfile::new(W);
+    let inflow = |x: f64, z: f64| prof.velocity(x, z);
+    let has_inlet = case.geometry.kind == GeometryKind::Corner;
+    Fluid::new(geo, cfg, has_inlet.then_some((&inflow as &dyn Fn(f64, f64) -> f64, flux)))
+}
+
+/// The release protocol of a case, `released` capsules out.
+fn release_protocol(case: &Case, fluid: &Fluid, released: usize) -> Result<Option<Release>> {
+    let (Some(c), Some(r)) = (&case.capsule, &case.release) else { return Ok(None) };
+    let g = &fluid.geo;
+    let x1 = g.rows.iter().filter(|r| r.outlet).map(|r| r.x1).max().unwrap_or(0);
+    Ok(Some(Release { spec: r.clone(), params: c.params()?, released, outlet_x: g.origin[0] + x1 as f64 * g.h }))
 }
 
 impl Simulation {
@@ -238,22 +294,9 @@ impl Simulation {
     /// [`Simulation::from_case`]; `progress` sees the steps of a pre-relaxation run
     /// (`release.prerelax`, [`prerelax`]), if any.
     pub fn from_case_reporting(case: &Case, progress: &mut dyn FnMut(&Progress)) -> Result<Simulation> {
-        let geo = case.geometry();
         let n = &case.numerics;
-        let periodic = case.geometry.kind == GeometryKind::Duct;
-        // the flux through the duct's cross-section (the half of it on a half grid)
-        let flux = if geo.mirror_z { 0.5 * W * W } else { W * W };
-        let cfg = FluidConfig {
-            re_a: case.re_a(),
-            visc_tol: n.visc_tol,
-            div_tol: n.div_tol,
-            max_cycles: n.max_cycles,
-            flux_target: periodic.then_some(flux),
-        };
+        let mut fluid = new_fluid(case)?;
         let prof = DuctProfile::new(W);
-        let inflow = |x: f64, z: f64| prof.velocity(x, z);
-        let has_inlet = case.geometry.kind == GeometryKind::Corner;
-        let mut fluid = Fluid::new(geo, cfg, has_inlet.then_some((&inflow as &dyn Fn(f64, f64) -> f64, flux)))?;
         let g = fluid.geo.clone();
         let initial = |a: usize, x: [f64; 3]| -> f64 {
             match (n.initial, case.geometry.kind) {
@@ -287,7 +330,6 @@ impl Simulation {
             }
         };
         let mut capsules = Vec::new();
-        let mut release = None;
         if let Some(c) = &case.capsule {
             let p = match &case.release {
                 Some(r) => r.centre(),
@@ -299,17 +341,8 @@ impl Simulation {
                     capsules.push(new_capsule(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid, n)?)
                 }
             }
-            if let Some(r) = &case.release {
-                let g = &fluid.geo;
-                let x1 = g.rows.iter().filter(|r| r.outlet).map(|r| r.x1).max().unwrap_or(0);
-                release = Some(Release {
-                    spec: r.clone(),
-                    params: c.params()?,
-                    released: 1,
-                    outlet_x: g.origin[0] + x1 as f64 * g.h,
-                });
-            }
         }
+        let release = release_protocol(case, &fluid, 1)?;
         let mut sim = Simulation {
             case: case.clone(),
             fluid,
@@ -330,12 +363,107 @@ impl Simulation {
             removed: Vec::new(),
             exits: Vec::new(),
             profile: Profile::default(),
+            checkpoint_every: None,
+            next_checkpoint: 0.0,
+            interrupt: None,
+            resumed: false,
         };
         // forces, velocities and membrane limits of the initial state, for the first output
         sim.interpolate()?;
         sim.forces()?;
         sim.dt_membrane = sim.membrane_limits();
         Ok(sim)
+    }
+
+    /// The state a checkpoint keeps ([`SimState`]).
+    pub fn state(&self) -> SimState {
+        SimState {
+            fluid: self.fluid.state(),
+            capsules: self.capsules.iter().map(Capsule::state).collect(),
+            released: self.release.as_ref().map(|r| r.released),
+            exits: self.exits.clone(),
+            next_slice: self.next_slice,
+            next_mesh: self.next_mesh,
+            next_checkpoint: self.next_checkpoint,
+            dt_limit: self.dt_limit,
+            dt_prev: self.dt_prev,
+            max_near_wall: self.max_near_wall,
+        }
+    }
+
+    /// Continue a run of `case` from a saved state (of the same case: the caller checks the
+    /// fingerprint, [`crate::checkpoint::Checkpoint::check_case`]). No pre-relaxation runs; the
+    /// next [`Simulation::run`] records from the step after the saved one.
+    pub fn resume(case: &Case, state: SimState) -> Result<Simulation> {
+        let mut fluid = new_fluid(case)?;
+        let SimState {
+            fluid: fs,
+            capsules: cs,
+            released,
+            exits,
+            next_slice,
+            next_mesh,
+            next_checkpoint,
+            dt_limit,
+            dt_prev,
+            max_near_wall,
+        } = state;
+        fluid.restore(fs)?;
+        let n = &case.numerics;
+        let mut capsules = Vec::with_capacity(cs.len());
+        for s in &cs {
+            let params = case
+                .capsule
+                .as_ref()
+                .ok_or_else(|| Error::case("capsule", "missing", "the checkpoint holds capsules: the case needs [capsule]"))?
+                .params()?;
+            let mut cap = Capsule::restore(s, params, &fluid)?;
+            cap.volume_correction = n.volume_correction;
+            cap.max_fold_angle = n.max_fold_angle;
+            capsules.push(cap);
+        }
+        let release = match released {
+            Some(k) => release_protocol(case, &fluid, k)?,
+            None => None,
+        };
+        let mut sim = Simulation {
+            case: case.clone(),
+            fluid,
+            next_slice,
+            plane: None,
+            dt_limit,
+            dt_limit_prev: dt_limit,
+            dt_prev,
+            capsules,
+            dt_membrane: (f64::INFINITY, f64::INFINITY),
+            limits: Limits { max_node_speed: n.max_node_speed, max_volume_drift: n.max_volume_drift },
+            max_near_wall,
+            next_mesh,
+            sigma_buf: Vec::new(),
+            normal_buf: Vec::new(),
+            outline_buf: Vec::new(),
+            release,
+            removed: Vec::new(),
+            exits,
+            profile: Profile::default(),
+            checkpoint_every: None,
+            next_checkpoint,
+            interrupt: None,
+            resumed: true,
+        };
+        sim.dt_membrane = sim.membrane_limits();
+        Ok(sim)
+    }
+
+    /// Hand a checkpoint to `obs`, after scheduling the next one.
+    fn emit_checkpoint(&mut self, obs: &mut dyn Observer) -> Result<()> {
+        if let Some(every) = self.checkpoint_every {
+            while self.next_checkpoint <= self.fluid.time * (1.0 + 1e-12) + 1e-12 {
+                self.next_checkpoint += every;
+            }
+        }
+        let state = self.state();
+        obs.checkpoint(&state)
     }
 
     /// Smallest explicit membrane limits (Δt_elastic, Δt_bending) over the capsules.
@@ -620,15 +748,26 @@ impl Simulation {
         let every = self.case.output.scalars_every;
         let first_step = self.fluid.steps;
         let profile0 = self.profile;
-        if slices {
-            self.emit_slice(obs)?;
-        }
         let meshes = (wants.meshes || wants.outlines) && self.case.output.mesh_interval > 0.0;
-        if meshes {
-            self.emit_meshes(obs, &wants)?;
+        // a resumed run recorded this step before its checkpoint
+        if !std::mem::replace(&mut self.resumed, false) {
+            if slices {
+                self.emit_slice(obs)?;
+            }
+            if meshes {
+                self.emit_meshes(obs, &wants)?;
+            }
+            if wants.scalars {
+                self.emit_capsule_scalars(obs)?;
+            }
         }
-        if wants.scalars {
-            self.emit_capsule_scalars(obs)?;
+        if let Some(every) = self.checkpoint_every {
+            if !(every.is_finite() && every > 0.0) {
+                return Err(Error::case("--checkpoint-every", every, "a finite time > 0 (a/U0)"));
+            }
+            if self.next_checkpoint <= self.fluid.time {
+                self.next_checkpoint = self.fluid.time + every;
+            }
         }
         let stop = loop {
             let dt = self.next_dt(t_end);
@@ -670,19 +809,33 @@ impl Simulation {
                 dt,
                 wall_seconds: start.elapsed().as_secs_f64(),
             });
-            if done_time {
-                break StopReason::EndTime;
+            if self.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
+                break StopReason::Interrupted;
             }
-            if self.all_exited() {
-                break StopReason::AllExited;
+            let stop = if done_time {
+                Some(StopReason::EndTime)
+            } else if self.all_exited() {
+                Some(StopReason::AllExited)
+            } else if steady {
+                Some(StopReason::Steady)
+            } else if self.fluid.steps - first_step >= self.case.stop.max_steps {
+                Some(StopReason::MaxSteps)
+            } else {
+                None
+            };
+            if let Some(stop) = stop {
+                break stop;
             }
-            if steady {
-                break StopReason::Steady;
-            }
-            if self.fluid.steps - first_step >= self.case.stop.max_steps {
-                break StopReason::MaxSteps;
+            if self.checkpoint_every.is_some() && self.fluid.time >= self.next_checkpoint * (1.0 - 1e-12) {
+                let c = Instant::now();
+                self.emit_checkpoint(obs)?;
+                self.profile.recording += c.elapsed().as_secs_f64();
             }
         };
+        // the final state: to extend the run later, or to continue an interrupted one
+        if self.checkpoint_every.is_some() || stop == StopReason::Interrupted {
+            self.emit_checkpoint(obs)?;
+        }
         let wall = start.elapsed().as_secs_f64();
         let steps = self.fluid.steps - first_step;
         let cells = self.fluid.cell_count();

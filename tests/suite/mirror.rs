@@ -2,7 +2,7 @@
 //! fluid alone in the corner and in the duct to the solver tolerance, and a capsule in the
 //! corner (whole membrane, mirrored interpolation) to the same order.
 
-mod common;
+use crate::common;
 
 use capsule_view::fluid::grid::{Geometry, Var};
 use capsule_view::fluid::{slot_position, Fluid, FluidConfig};

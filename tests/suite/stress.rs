@@ -6,24 +6,15 @@
 //! diagnosed step, and the diagnosis names the capsule and the node, edge or triangle.
 
 use capsule_view::analysis::replay;
-use rerun::external::re_log_encoding::DecoderApp;
-use rerun::log::{Chunk, LogMsg};
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::process::Command;
 
-/// Entity paths of an .rrd's recording store (decoding every message).
+/// Entity paths of an .rrd's recording (decoding every message; the file must be whole).
 fn entities(path: &Path) -> BTreeSet<String> {
-    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
-    let mut out = BTreeSet::new();
-    for msg in DecoderApp::decode_eager(file).unwrap() {
-        if let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() {
-            if store.kind() == rerun::StoreKind::Recording {
-                out.insert(Chunk::from_arrow_msg(&arrow).unwrap().entity_path().to_string());
-            }
-        }
-    }
-    out
+    let (ent, n, tail) = crate::common::rrd_entities(path);
+    assert!(tail.is_none(), "{}: decoding stopped after {n} messages: {tail:?}", path.display());
+    ent
 }
 
 /// Fields of one CSV line (double-quoted fields may hold commas; "" is a quote).

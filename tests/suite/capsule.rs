@@ -1,6 +1,6 @@
 //! Capsules in flow: rest state, periodic straight duct, instability diagnosis.
 
-mod common;
+use crate::common;
 
 use capsule_view::error::Error;
 use capsule_view::sim::Simulation;

@@ -1,7 +1,7 @@
 //! Straight periodic duct against the exact series solution (REFERENCES.md):
 //! convergence at second order, the centreline value, the held flow rate and the divergence.
 
-mod common;
+use crate::common;
 
 use capsule_view::fluid::grid::{Status, Var};
 use capsule_view::fluid::slot_position;

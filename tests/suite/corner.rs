@@ -1,7 +1,7 @@
 //! The corner reaches a steady state at Re = 50 and Re = 0.01, and the outflow equals the
 //! inflow; Re = 100 runs stably with the same step policy.
 
-mod common;
+use crate::common;
 
 use capsule_view::sim::StopReason;
 

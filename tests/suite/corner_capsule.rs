@@ -2,7 +2,7 @@
 //! arms and release distances): the passage the study describes, replayed from the MCAP log;
 //! the release protocol for a pair; removal at the outlet.
 
-mod common;
+use crate::common;
 
 use capsule_view::analysis::passage::{capsule_ids, passage};
 use capsule_view::analysis::{replay, report};
@@ -56,8 +56,7 @@ fn run_to_mcap(text: &str) -> (replay::Log, StopReason, Simulation) {
     let mut rec = Recorders {
         rerun: None,
         mcap: Some(McapSink::create(&path, meta).unwrap()),
-        memory: None,
-        capsule_memory: None,
+        ..Default::default()
     };
     let mut sim = Simulation::from_case(&case).unwrap();
     let summary = sim.run(&mut rec, &mut |_| {}).unwrap();
