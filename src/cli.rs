@@ -11,20 +11,20 @@ macro_rules! out {
 }
 use capsule_view::bench;
 use capsule_view::case::Case;
-use capsule_view::error::Error;
 use capsule_view::checkpoint::Checkpoint;
+use capsule_view::error::Error;
 use capsule_view::record::mcap_sink::{self, McapSink};
-use capsule_view::record::CheckpointTarget;
 use capsule_view::record::rerun_sink::{Display, RerunSink, Target};
+use capsule_view::record::CheckpointTarget;
 use capsule_view::record::Recorders;
 use capsule_view::sim::{Progress, Simulation, StopReason};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use capsule_view::sweep::{self, Overrides};
 use clap::{Args, Parser, Subcommand};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(
@@ -75,6 +75,9 @@ enum Command {
         mcap: PathBuf,
         #[command(flatten)]
         viewer: ViewerArgs,
+        /// Overwrite an existing output .rrd.
+        #[arg(long)]
+        force: bool,
     },
     /// Benchmark a full fluid step on the corner (not a test).
     Bench {
@@ -333,10 +336,13 @@ fn dispatch(cli: Cli) -> Result<()> {
             let sinks = if no_record { None } else { Some(Sinks { viewer, mcap }) };
             run(&c, &case, sinks, plain, &reliability)
         }
-        Command::Replay { mcap, viewer } => {
+        Command::Replay { mcap, viewer, force } => {
             let name = mcap.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
             let stem = name.strip_suffix(".mcap").unwrap_or(&name);
             let target = viewer.target(mcap.with_file_name(format!("{stem}.replay.rrd")));
+            if let Target::Save(p) = &target {
+                refuse_existing(p, "the Rerun recording", force)?;
+            }
             let log = capsule_view::analysis::replay::read(&mcap)?;
             let s = capsule_view::record::replay::to_rerun(&log, &target)?;
             out!(
@@ -694,9 +700,10 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
         mcap_path = Some(mcap.clone().unwrap_or_else(|| rrd.as_ref().unwrap_or(&default_rrd).with_extension("mcap")));
         target = Some(t);
     }
-    let ckpt_path = rel.checkpoint.clone().unwrap_or_else(|| {
-        rrd.as_ref().or(mcap_path.as_ref()).unwrap_or(&default_rrd).with_extension("ckpt")
-    });
+    let ckpt_path = rel
+        .checkpoint
+        .clone()
+        .unwrap_or_else(|| rrd.as_ref().or(mcap_path.as_ref()).unwrap_or(&default_rrd).with_extension("ckpt"));
     // nothing is overwritten unless asked (the checkpoint being resumed from may be reused)
     if let Some(p) = &rrd {
         refuse_existing(p, "the Rerun recording", rel.force)?;
@@ -711,7 +718,9 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
     let mut prefix = None;
     if let (Some((_, c)), Some(_)) = (&resumed, &mcap_path) {
         match c.mcap.as_ref().map(PathBuf::from) {
-            Some(old) if old.exists() => prefix = Some((old.clone(), mcap_sink::read_prefix(&old, c.state.fluid.steps)?)),
+            Some(old) if old.exists() => {
+                prefix = Some((old.clone(), mcap_sink::read_prefix(&old, c.state.fluid.steps)?))
+            }
             Some(old) => eprintln!(
                 "warning: the log of the first part ({}) is gone; the new log starts at step {}",
                 old.display(),
@@ -791,7 +800,12 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
     };
     let mut sim = match resumed {
         Some((p, c)) => {
-            eprintln!("  resuming from {} at step {}, t = {:.6} a/U0", p.display(), c.state.fluid.steps, c.state.fluid.time);
+            eprintln!(
+                "  resuming from {} at step {}, t = {:.6} a/U0",
+                p.display(),
+                c.state.fluid.steps,
+                c.state.fluid.time
+            );
             Simulation::resume(case, c.state)?
         }
         None => {

@@ -359,7 +359,7 @@ pub fn boundary(rows: &[Row]) -> Vec<Vec<String>> {
                     fmt_num(ca),
                     fmt_num(re),
                     level.to_string(),
-                    if ok > 0.0 { format!("{}", fmt_num(ok)) } else { "none".into() },
+                    if ok > 0.0 { fmt_num(ok).to_string() } else { "none".into() },
                     first_bad
                         .map(|r| {
                             format!(

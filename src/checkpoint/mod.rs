@@ -193,7 +193,12 @@ impl Checkpoint {
 pub fn write(case: &Case, mcap: Option<&Path>, state: &SimState, path: &Path) -> Result<()> {
     let fingerprint = fingerprint(case);
     let mcap = mcap.map(|p| p.display().to_string());
-    let b = Borrowed { program_version: env!("CARGO_PKG_VERSION"), fingerprint: &fingerprint, mcap: mcap.as_deref(), state };
+    let b = Borrowed {
+        program_version: env!("CARGO_PKG_VERSION"),
+        fingerprint: &fingerprint,
+        mcap: mcap.as_deref(),
+        state,
+    };
     write_bytes(&b.encode()?, path)
 }
 

@@ -415,7 +415,9 @@ impl Simulation {
             let params = case
                 .capsule
                 .as_ref()
-                .ok_or_else(|| Error::case("capsule", "missing", "the checkpoint holds capsules: the case needs [capsule]"))?
+                .ok_or_else(|| {
+                    Error::case("capsule", "missing", "the checkpoint holds capsules: the case needs [capsule]")
+                })?
                 .params()?;
             let mut cap = Capsule::restore(s, params, &fluid)?;
             cap.volume_correction = n.volume_correction;

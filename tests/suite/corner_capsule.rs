@@ -53,11 +53,7 @@ fn run_to_mcap(text: &str) -> (replay::Log, StopReason, Simulation) {
     let path: PathBuf = dir.join(format!("{}.mcap", case.name));
     let mut meta = BTreeMap::new();
     meta.insert("case".to_string(), case.name.clone());
-    let mut rec = Recorders {
-        rerun: None,
-        mcap: Some(McapSink::create(&path, meta).unwrap()),
-        ..Default::default()
-    };
+    let mut rec = Recorders { rerun: None, mcap: Some(McapSink::create(&path, meta).unwrap()), ..Default::default() };
     let mut sim = Simulation::from_case(&case).unwrap();
     let summary = sim.run(&mut rec, &mut |_| {}).unwrap();
     rec.finish().unwrap();
