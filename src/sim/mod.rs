@@ -18,6 +18,11 @@
 //! 7. release        corner protocol: remove capsules near the outlet, release the next one
 //! ```
 //!
+//! After the outputs of a step: a checkpoint when one is due ([`Simulation::checkpoint_every`],
+//! the state of [`SimState`] to [`Observer::checkpoint`]; it never changes Δt), and the stop
+//! on an interrupt ([`Simulation::interrupt`], with a final checkpoint). A run continued by
+//! [`Simulation::resume`] takes the same steps, bit for bit, as the uninterrupted one.
+//!
 //! # Release protocol (corner scene, `[release]`, SPEC.md "Several capsules")
 //! Capsule 0 starts as a stress-free sphere at the release point (x, y, z) = (0, −W/2 − Dc, 0)
 //! at t = 0. After every step: a capsule whose leading node is within one initial diameter (2a)
