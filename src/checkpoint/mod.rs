@@ -192,7 +192,8 @@ impl Checkpoint {
 /// ([`Checkpoint::write`] without copying the state).
 pub fn write(case: &Case, mcap: Option<&Path>, state: &SimState, path: &Path) -> Result<()> {
     let fingerprint = fingerprint(case);
-    let mcap = mcap.map(|p| p.display().to_string());
+    // absolute, so that a resume from another folder still finds the log
+    let mcap = mcap.map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string());
     let b = Borrowed {
         program_version: env!("CARGO_PKG_VERSION"),
         fingerprint: &fingerprint,
