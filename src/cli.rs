@@ -750,7 +750,7 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
         let mut m = McapSink::create(mp, meta)?;
         if let Some((old, msgs)) = &prefix {
             m.write_raw(msgs)?;
-            eprintln!("  copied {} messages of {} (steps ≤ {})", msgs.len(), old.display(), resume_step(&resumed));
+            eprintln!("  copied {} messages of {} (up to the checkpoint's step)", msgs.len(), old.display());
         }
         rec.mcap = Some(m);
     }
@@ -918,9 +918,4 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
         out!("  checkpoint            {} (written {written} times)", ckpt_path.display());
     }
     Ok(())
-}
-
-/// The step of the checkpoint being resumed from (0 without one).
-fn resume_step(resumed: &Option<(PathBuf, Checkpoint)>) -> u64 {
-    resumed.as_ref().map_or(0, |(_, c)| c.state.fluid.steps)
 }

@@ -1,7 +1,7 @@
 //! Read an MCAP scalar log (as written by [`crate::record::mcap_sink`]) back into series.
 
 use crate::error::{Error, Result};
-use crate::record::mcap_sink::{decode_f64ma, F64MA_NAME};
+use crate::record::mcap_sink::{decode_f64ma, for_each_message};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -47,33 +47,23 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let err = |e: mcap::McapError| Error::Mcap(format!("{}: {e}", path.display()));
     let mut log = Log::default();
-    for m in mcap::MessageStream::new(&bytes).map_err(err)? {
-        let m = match m {
-            Ok(m) => m,
-            // a partial record at the end: keep what came before it
-            Err(e) if is_truncation(&e) => {
-                log.truncated = true;
-                break;
-            }
-            Err(e) => return Err(err(e)),
-        };
-        let schema_ok = m.channel.schema.as_ref().is_some_and(|s| s.name == F64MA_NAME);
-        if !schema_ok || m.channel.message_encoding != "cdr" {
-            continue;
-        }
+    // a partial record at the end: keep what came before it
+    let truncated = for_each_message(&bytes, path, |m| {
         let Some(vals) = decode_f64ma(&m.data) else {
             return Err(Error::Mcap(format!("{}: undecodable message on {}", path.display(), m.channel.topic)));
         };
         let name = m.channel.topic.trim_start_matches('/').to_string();
         if vals.len() != 1 {
             log.arrays.entry(name).or_default().push((m.log_time as f64 * 1e-9, vals));
-            continue;
+            return Ok(());
         }
         let s = log.series.entry(name).or_default();
         s.t.push(m.log_time as f64 * 1e-9);
         s.step.push(m.sequence);
         s.v.push(vals.first().copied().unwrap_or(f64::NAN));
-    }
+        Ok(())
+    })?;
+    log.truncated = truncated;
     for rec in mcap::read::LinearReader::new(&bytes).map_err(err)? {
         // the reader keeps yielding the same error on a truncated file: stop at the first one
         let Ok(rec) = rec else { break };
@@ -86,15 +76,6 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
         }
     }
     Ok(log)
-}
-
-/// Whether an MCAP read error means the file ends early (rather than bad content).
-pub fn is_truncation(e: &mcap::McapError) -> bool {
-    let msg = e.to_string().to_lowercase();
-    msg.contains("ended in the middle")
-        || msg.contains("unexpected end")
-        || msg.contains("eof")
-        || msg.contains("bad magic")
 }
 
 #[cfg(test)]

@@ -56,27 +56,51 @@ pub struct RawMessage {
 /// in file order; reads a log cut short by a hard kill up to its last whole chunk.
 pub fn read_prefix(path: &Path, last_step: u64) -> Result<Vec<RawMessage>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let err = |e: mcap::McapError| Error::Mcap(format!("{}: {e}", path.display()));
     let mut out = Vec::new();
-    for m in mcap::MessageStream::new(&bytes).map_err(err)? {
+    for_each_message(&bytes, path, |m| {
+        if u64::from(m.sequence) <= last_step {
+            out.push(RawMessage {
+                topic: m.channel.topic.clone(),
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+                data: m.data.to_vec(),
+            });
+        }
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+/// Hand every capsule-view message ([`F64MA_NAME`] schema, CDR) of a log's bytes to `f`, in
+/// file order; stops at a record cut short (a writer killed mid-run) and returns whether it
+/// did. Works on logs without a summary, since it streams the records linearly.
+pub fn for_each_message(
+    bytes: &[u8],
+    path: &Path,
+    mut f: impl FnMut(&mcap::Message<'_>) -> Result<()>,
+) -> Result<bool> {
+    for m in mcap::MessageStream::new(bytes).map_err(|e| mcap_err(path, e))? {
         let m = match m {
             Ok(m) => m,
-            Err(e) if crate::analysis::replay::is_truncation(&e) => break,
-            Err(e) => return Err(err(e)),
+            Err(e) if is_truncation(&e) => return Ok(true),
+            Err(e) => return Err(mcap_err(path, e)),
         };
         let ours = m.channel.schema.as_ref().is_some_and(|s| s.name == F64MA_NAME);
-        if !ours || u64::from(m.sequence) > last_step {
-            continue;
+        if ours && m.channel.message_encoding == "cdr" {
+            f(&m)?;
         }
-        out.push(RawMessage {
-            topic: m.channel.topic.clone(),
-            sequence: m.sequence,
-            log_time: m.log_time,
-            publish_time: m.publish_time,
-            data: m.data.to_vec(),
-        });
     }
-    Ok(out)
+    Ok(false)
+}
+
+/// Whether an MCAP read error means the file ends early (rather than bad content).
+pub fn is_truncation(e: &mcap::McapError) -> bool {
+    let msg = e.to_string().to_lowercase();
+    msg.contains("ended in the middle")
+        || msg.contains("unexpected end")
+        || msg.contains("eof")
+        || msg.contains("bad magic")
 }
 
 /// Writer of the scalar log.

@@ -83,10 +83,14 @@ fn new_capsule(
     fluid: &Fluid,
     n: &crate::case::Numerics,
 ) -> Result<Capsule> {
-    let mut cap = Capsule::sphere(id, params, centre, fluid)?;
+    Ok(with_numerics(Capsule::sphere(id, params, centre, fluid)?, n))
+}
+
+/// A capsule with the case's per-capsule numerics (volume correction, fold limit).
+fn with_numerics(mut cap: Capsule, n: &crate::case::Numerics) -> Capsule {
     cap.volume_correction = n.volume_correction;
     cap.max_fold_angle = n.max_fold_angle;
-    Ok(cap)
+    cap
 }
 
 /// Distance (a) before the outlet plane at which a capsule's leading node gets it removed: one
@@ -348,7 +352,18 @@ impl Simulation {
             }
         }
         let release = release_protocol(case, &fluid, 1)?;
-        let mut sim = Simulation {
+        let mut sim = Simulation::assemble(case, fluid, capsules, release);
+        // forces, velocities and membrane limits of the initial state, for the first output
+        sim.interpolate()?;
+        sim.forces()?;
+        sim.dt_membrane = sim.membrane_limits();
+        Ok(sim)
+    }
+
+    /// A simulation at the start of its clock with these parts (no output or checkpoint done).
+    fn assemble(case: &Case, fluid: Fluid, capsules: Vec<Capsule>, release: Option<Release>) -> Simulation {
+        let n = &case.numerics;
+        Simulation {
             case: case.clone(),
             fluid,
             next_slice: 0.0,
@@ -372,12 +387,7 @@ impl Simulation {
             next_checkpoint: 0.0,
             interrupt: None,
             resumed: false,
-        };
-        // forces, velocities and membrane limits of the initial state, for the first output
-        sim.interpolate()?;
-        sim.forces()?;
-        sim.dt_membrane = sim.membrane_limits();
-        Ok(sim)
+        }
     }
 
     /// The state a checkpoint keeps ([`SimState`]).
@@ -414,9 +424,8 @@ impl Simulation {
             max_near_wall,
         } = state;
         fluid.restore(fs)?;
-        let n = &case.numerics;
         let mut capsules = Vec::with_capacity(cs.len());
-        for s in &cs {
+        if !cs.is_empty() {
             let params = case
                 .capsule
                 .as_ref()
@@ -424,40 +433,18 @@ impl Simulation {
                     Error::case("capsule", "missing", "the checkpoint holds capsules: the case needs [capsule]")
                 })?
                 .params()?;
-            let mut cap = Capsule::restore(s, params, &fluid)?;
-            cap.volume_correction = n.volume_correction;
-            cap.max_fold_angle = n.max_fold_angle;
-            capsules.push(cap);
+            for s in &cs {
+                capsules.push(with_numerics(Capsule::restore(s, params.clone(), &fluid)?, &case.numerics));
+            }
         }
         let release = match released {
             Some(k) => release_protocol(case, &fluid, k)?,
             None => None,
         };
-        let mut sim = Simulation {
-            case: case.clone(),
-            fluid,
-            next_slice,
-            plane: None,
-            dt_limit,
-            dt_limit_prev: dt_limit,
-            dt_prev,
-            capsules,
-            dt_membrane: (f64::INFINITY, f64::INFINITY),
-            limits: Limits { max_node_speed: n.max_node_speed, max_volume_drift: n.max_volume_drift },
-            max_near_wall,
-            next_mesh,
-            sigma_buf: Vec::new(),
-            normal_buf: Vec::new(),
-            outline_buf: Vec::new(),
-            release,
-            removed: Vec::new(),
-            exits,
-            profile: Profile::default(),
-            checkpoint_every: None,
-            next_checkpoint,
-            interrupt: None,
-            resumed: true,
-        };
+        let mut sim = Simulation::assemble(case, fluid, capsules, release);
+        (sim.next_slice, sim.next_mesh, sim.next_checkpoint) = (next_slice, next_mesh, next_checkpoint);
+        (sim.dt_limit, sim.dt_limit_prev, sim.dt_prev) = (dt_limit, dt_limit, dt_prev);
+        (sim.max_near_wall, sim.exits, sim.resumed) = (max_near_wall, exits, true);
         sim.dt_membrane = sim.membrane_limits();
         Ok(sim)
     }
