@@ -470,16 +470,18 @@ fn boundary_selfc(geo: &Geometry, var: Var, i: i32, j: i32, di: i32, dj: i32) ->
 }
 
 impl Layout {
-    /// Value of the neighbour of column `c` in in-plane direction `dir` at slot `k`, given the
-    /// column's own value `xc`, and the neighbour column (`NONE` for a boundary image).
+    /// The neighbour of column `c` in in-plane direction `dir`, as a recipe ([`Nb`]: a stored
+    /// column or the boundary image `selfc · own`), and the neighbour column (`NONE` for a
+    /// boundary image). Kernels resolve their columns' recipes before the k loop, so the loop
+    /// reads no column table.
     #[inline(always)]
-    pub fn nb_value(&self, x: &[f64], c: u32, dir: usize, k: usize, xc: f64) -> (f64, u32) {
+    pub fn nb_recipe(&self, c: u32, dir: usize) -> (Nb, u32) {
         let col = &self.columns[c as usize];
         let n = col.nb[dir];
         if n == NONE {
-            (col.selfc[dir] * xc, NONE)
+            (Nb::Scale(col.selfc[dir]), NONE)
         } else {
-            (x[self.base(n) + k], n)
+            (Nb::Load(self.base(n)), n)
         }
     }
     /// Image of a cell-type-in-z variable half a cell beyond z wall `side` (0 low, 1 high),
@@ -496,6 +498,25 @@ impl Layout {
     #[inline(always)]
     pub fn base_at(&self, i: i32, j: i32) -> usize {
         self.col_at(i, j).map(|c| self.base(c)).unwrap_or(0)
+    }
+}
+
+/// How a kernel gets one in-plane neighbour value at slot k: a stored slot (`Load(base)`:
+/// `x[base + k]`) or a boundary image (`Scale(selfc)`: `selfc · own`, with `own` the value of the
+/// column the neighbour belongs to).
+#[derive(Clone, Copy, Debug)]
+pub enum Nb {
+    Load(usize),
+    Scale(f64),
+}
+
+impl Nb {
+    #[inline(always)]
+    pub fn get(self, x: &[f64], k: usize, own: f64) -> f64 {
+        match self {
+            Nb::Load(b) => x[b + k],
+            Nb::Scale(s) => s * own,
+        }
     }
 }
 

@@ -26,17 +26,31 @@
 //!   to the finest right-hand side. Coarse levels solve for corrections, whose boundary data
 //!   are homogeneous, so nothing else changes.
 //!
+//! * Kernels (residual, smoother, prolongation): each column's neighbour bases, weights and
+//!   boundary images are resolved once, before its k loop; the interior slots run a loop with
+//!   no branch and no table lookup, and only the two slots next to a z boundary of a cell-type
+//!   variable go through the general stencil ([`neighbours`]). The arithmetic and its order are
+//!   those of the general stencil, so the results are the same bit for bit (tested).
+//!
+//! * Strongly diagonally dominant problems (`α h² ≥ 6`: the implicit viscous solves at
+//!   moderate and high Re) smooth on the finest level only — a cycle is then `nu1` red–black
+//!   sweeps, each of which removes at least three quarters of every error component (see
+//!   [`SMOOTH_ONLY_ALPHA_H2`]); after `SMOOTH_ONLY_MAX` such cycles a solve falls back to
+//!   V-cycles.
+//!
 //! Stopping rule: `max|b − A x| ≤ max(rel · max|b|, abs)` on the unknown slots, at most
-//! `max_cycles` V-cycles; the solve reports cycles and the final residual.
+//! `max_cycles` cycles; the solve reports cycles and the final residual.
 
 use super::band::BandCholesky;
-use super::grid::{for_each_unknown_column, Geometry, Layout, Status, Var, NONE, XM, XP, YM, YP};
+use super::grid::{for_each_unknown_column, Geometry, Layout, Nb, Status, Var, NONE, XM, XP, YM, YP};
 use crate::error::Result;
 use rayon::prelude::*;
 
 /// Outcome of one solve.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct SolveStats {
+    /// V-cycles; for a strongly diagonally dominant problem (`α h² ≥ 6`, the viscous solves
+    /// at moderate and high Re) smoothing-only cycles of `nu1` red–black sweeps instead.
     pub cycles: u32,
     /// Final max-norm residual.
     pub residual: f64,
@@ -86,6 +100,19 @@ struct SyncPtr(*mut f64);
 // columns, which nobody writes during that sweep.
 unsafe impl Send for SyncPtr {}
 unsafe impl Sync for SyncPtr {}
+
+/// `α h²` from which a solve smooths on the finest level instead of running V-cycles. The
+/// Jacobi iteration matrix of `(α − Δ_h)` has spectral radius below `6 / (6 + α h²)` (the
+/// neighbour weights over the diagonal), red–black Gauss–Seidel its square, so at
+/// `α h² ≥ 6` one sweep removes at least three quarters of every error component, the smooth
+/// ones too: the coarse levels have nothing left to do, and a sweep costs about a tenth of a
+/// V-cycle. This is the implicit viscous problem at moderate and high Re (α = Re_a a0/Δt with
+/// Δt ∝ h); the pressure (α = 0) and low-Re viscous solves keep the V-cycles.
+const SMOOTH_ONLY_ALPHA_H2: f64 = 6.0;
+
+/// Smoothing-only cycles a solve tries before it falls back to V-cycles (a safeguard for
+/// boundary rows whose diagonal dominance is weaker than the interior's).
+const SMOOTH_ONLY_MAX: u32 = 8;
 
 /// Minimum columns per rayon task: enough work to amortise scheduling.
 const PAR_MIN: usize = 32;
@@ -236,8 +263,14 @@ impl Multigrid {
         };
         self.traffic += 3 * bytes0;
         let mut cycles = 0;
+        let h0 = self.levels[0].h;
+        let smooth_only = alpha * h0 * h0 >= SMOOTH_ONLY_ALPHA_H2;
         while (res > target || cycles < tol.min_cycles) && cycles < tol.max_cycles {
-            self.vcycle(x, b, alpha);
+            if smooth_only && cycles < SMOOTH_ONLY_MAX {
+                self.smooth(x, b, alpha);
+            } else {
+                self.vcycle(x, b, alpha);
+            }
             cycles += 1;
             let l0 = &mut self.levels[0];
             res = residual(&l0.layout, l0.h, alpha, x, b, &mut l0.r);
@@ -247,6 +280,17 @@ impl Multigrid {
             remove_mean(&self.levels[0].layout, x);
         }
         SolveStats { cycles, residual: res, target }
+    }
+
+    /// `nu1` red–black sweeps on the finest level only (the cycle of a strongly diagonally
+    /// dominant problem, see [`SMOOTH_ONLY_ALPHA_H2`]).
+    fn smooth(&mut self, x: &mut [f64], b: &[f64], alpha: f64) {
+        let l = &self.levels[0];
+        for _ in 0..self.nu1 {
+            rbgs(&l.layout, l.h, alpha, x, b, 0);
+            rbgs(&l.layout, l.h, alpha, x, b, 1);
+        }
+        self.traffic += 8 * l.layout.len() as u64 * 2 * 2 * self.nu1 as u64;
     }
 
     /// One V-cycle on the finest level with the caller's arrays; assumes `levels[0].r` is not
@@ -279,7 +323,7 @@ impl Multigrid {
                 rbgs(&f.layout, f.h, alpha, fx, fb, 0);
                 rbgs(&f.layout, f.h, alpha, fx, fb, 1);
             }
-            residual(&f.layout, f.h, alpha, fx, fb, &mut f.r);
+            residual_only(&f.layout, f.h, alpha, fx, fb, &mut f.r);
             restrict(&f.layout, &f.r, &c.layout, &mut c.b);
             c.x.iter_mut().for_each(|v| *v = 0.0);
         }
@@ -416,9 +460,19 @@ fn nb_bases(l: &Layout, c: u32) -> (Stencil, f64) {
 
 /// `out = b − (α − Δ) x` on unknown slots (0 elsewhere); returns max |out|.
 pub fn residual(l: &Layout, h: f64, alpha: f64, x: &[f64], b: &[f64], out: &mut [f64]) -> f64 {
+    residual_kernel::<true>(l, h, alpha, x, b, out)
+}
+
+/// [`residual`] without its maximum (the V-cycle's residual before restriction, whose size
+/// nobody reads): the same values, in a loop the compiler can vectorise.
+fn residual_only(l: &Layout, h: f64, alpha: f64, x: &[f64], b: &[f64], out: &mut [f64]) {
+    residual_kernel::<false>(l, h, alpha, x, b, out);
+}
+
+/// `out = b − (α − Δ) x` on unknown slots; with `MAX`, returns max |out| (else 0).
+fn residual_kernel<const MAX: bool>(l: &Layout, h: f64, alpha: f64, x: &[f64], b: &[f64], out: &mut [f64]) -> f64 {
     let ih2 = 1.0 / (h * h);
     let nzv = l.nzv;
-    let (k0, k1) = l.k_range();
     out[nzv..]
         .par_chunks_mut(nzv)
         .zip(l.columns.par_iter())
@@ -431,17 +485,67 @@ pub fn residual(l: &Layout, h: f64, alpha: f64, x: &[f64], b: &[f64], out: &mut 
             let c = c as u32;
             let base = l.base(c);
             let (nb, sc_in) = nb_bases(l, c);
+            let (xs, bs) = (&x[base..base + nzv], &b[base..base + nzv]);
             let mut m = 0.0f64;
-            for k in k0..k1 {
+            // the slots next to a z boundary (cell-type variables), through the general stencil
+            for k in z_end_slots(l) {
                 let (s, sc) = neighbours(l, &nb, base, k, |i| x[i]);
                 let diag = alpha + (6.0 - sc_in - sc) * ih2;
-                let r = b[base + k] - (diag * x[base + k] - s * ih2);
+                let r = bs[k] - (diag * xs[k] - s * ih2);
                 o[k] = r;
-                m = m.max(r.abs());
+                if MAX {
+                    m = max_abs(m, r);
+                }
+            }
+            // the interior slots k = 1 .. nzv − 2: the same arithmetic in the same order, on
+            // slices of one length (no bounds check, no branch)
+            let Some(len) = nzv.checked_sub(2) else { return m };
+            let diag = alpha + (6.0 - sc_in - 0.0) * ih2;
+            let [n0, n1, n2, n3] = nb.base.map(|b| &x[b + 1..b + 1 + len]);
+            let [w0, w1, w2, w3] = nb.w;
+            let (xm, xc, xp) = (&xs[..len], &xs[1..1 + len], &xs[2..2 + len]);
+            let (bc, o) = (&bs[1..1 + len], &mut o[1..1 + len]);
+            let is_w = l.var == Var::W;
+            for i in 0..len {
+                let inplane = w0 * n0[i] + w1 * n1[i] + w2 * n2[i] + w3 * n3[i];
+                let s = if is_w { inplane + (xm[i] + xp[i]) } else { inplane + xm[i] + xp[i] };
+                let r = bc[i] - (diag * xc[i] - s * ih2);
+                o[i] = r;
+                if MAX {
+                    m = max_abs(m, r);
+                }
             }
             m
         })
         .reduce(|| 0.0, f64::max)
+}
+
+/// `max(m, |r|)` for a running maximum `m` that is never NaN: one compare (the NaN-aware
+/// `f64::max` costs a dependent chain of five instructions per slot). A NaN `r` leaves `m` as
+/// it is, as `f64::max` would.
+#[inline(always)]
+fn max_abs(m: f64, r: f64) -> f64 {
+    let a = r.abs();
+    if a > m {
+        a
+    } else {
+        m
+    }
+}
+
+/// The slots that [`neighbours`] treats specially: the first and the last slot of a cell-type
+/// variable (next to a z wall or mirror plane); none for w, whose unknowns are all interior.
+#[inline(always)]
+fn z_end_slots(l: &Layout) -> impl Iterator<Item = usize> {
+    let ends = if l.var == Var::W {
+        0
+    } else if l.nzv > 1 {
+        2
+    } else {
+        1
+    };
+    let last = l.nzv - 1;
+    (0..ends).map(move |e| if e == 0 { 0 } else { last })
 }
 
 /// `out = (α − Δ) x` on unknown slots.
@@ -462,25 +566,53 @@ fn apply(l: &Layout, h: f64, alpha: f64, x: &[f64], out: &mut [f64]) {
 pub fn rbgs(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], color: usize) {
     let ih2 = 1.0 / (h * h);
     let (k0, k1) = l.k_range();
+    let nzv = l.nzv;
+    let is_w = l.var == Var::W;
     let ptr = SyncPtr(x.as_mut_ptr());
     let len = x.len();
     l.unknown.par_iter().with_min_len(PAR_MIN).for_each(|&c| {
         let p = ptr;
+        // copies: the loop below writes through a raw pointer, so anything it reads through a
+        // reference would be reloaded from memory at every slot
+        let (alpha, ih2, nzv, k1) = (alpha, ih2, nzv, k1);
         let col = &l.columns[c as usize];
         let base = l.base(c);
         let (nb, sc_in) = nb_bases(l, c);
         let parity = ((col.i + col.j) as usize + color) & 1;
+        // SAFETY: indices are < len by construction of the layout; see `SyncPtr`.
+        let get = |i: usize| unsafe {
+            debug_assert!(i < len);
+            *p.0.add(i)
+        };
+        // the slots next to a z boundary of a cell-type variable, through the general stencil
+        for k in z_end_slots(l) {
+            if k & 1 == parity {
+                let (s, sc) = neighbours(l, &nb, base, k, get);
+                let diag = alpha + (6.0 - sc_in - sc) * ih2;
+                unsafe {
+                    *p.0.add(base + k) = (b[base + k] + s * ih2) / diag;
+                }
+            }
+        }
+        // the interior slots of this colour: the same arithmetic in the same order, no branch
+        let diag = alpha + (6.0 - sc_in - 0.0) * ih2;
+        let (b0, b1, b2, b3) = (nb.base[0], nb.base[1], nb.base[2], nb.base[3]);
+        let [w0, w1, w2, w3] = nb.w;
+        let bs = &b[base..base + nzv];
         let mut k = k0 + ((k0 + parity) & 1);
-        while k < k1 {
-            // SAFETY: indices are < len by construction of the layout; see `SyncPtr`.
-            let get = |i: usize| unsafe {
-                debug_assert!(i < len);
-                *p.0.add(i)
+        if k == 0 {
+            k = 2; // slot 0 of a cell-type variable is a z-end slot, done above
+        }
+        let end = if is_w { k1 } else { nzv.saturating_sub(1) };
+        while k < end {
+            let inplane = w0 * get(b0 + k) + w1 * get(b1 + k) + w2 * get(b2 + k) + w3 * get(b3 + k);
+            let s = if is_w {
+                inplane + (get(base + k - 1) + get(base + k + 1))
+            } else {
+                inplane + get(base + k - 1) + get(base + k + 1)
             };
-            let (s, sc) = neighbours(l, &nb, base, k, get);
-            let diag = alpha + (6.0 - sc_in - sc) * ih2;
             unsafe {
-                *p.0.add(base + k) = (b[base + k] + s * ih2) / diag;
+                *p.0.add(base + k) = (bs[k] + s * ih2) / diag;
             }
             k += 2;
         }
@@ -597,20 +729,42 @@ fn restrict(fl: &Layout, r: &[f64], cl: &Layout, cb: &mut [f64]) {
     });
 }
 
-/// In-plane bilinear corner values at coarse slot k: (c00, c10, c01, c11).
-#[inline(always)]
-fn plane_corners(l: &Layout, x: &[f64], c: u32, dx: usize, dy: usize, k: usize) -> [f64; 4] {
-    let c00 = x[l.base(c) + k];
-    let (c10, n10) = l.nb_value(x, c, dx, k, c00);
-    let (c01, n01) = l.nb_value(x, c, dy, k, c00);
-    let c11 = if n01 != NONE {
-        l.nb_value(x, n01, dx, k, c01).0
-    } else if n10 != NONE {
-        l.nb_value(x, n10, dy, k, c10).0
-    } else {
-        l.columns[c as usize].selfc[dx] * c01
-    };
-    [c00, c10, c01, c11]
+/// The in-plane bilinear corners of a coarse column `c` toward (dx, dy), resolved once per
+/// column: c00 is the column itself, c10 and c01 its neighbours, c11 the diagonal one, reached
+/// through c01 (or through c10 when c01 is a boundary image); a boundary image scales the
+/// corner it is taken from.
+struct Corners {
+    base: usize,
+    c10: Nb,
+    c01: Nb,
+    c11: Nb,
+    c11_from_c10: bool,
+}
+
+impl Corners {
+    #[inline(always)]
+    fn new(l: &Layout, c: u32, dx: usize, dy: usize) -> Corners {
+        let (c10, n10) = l.nb_recipe(c, dx);
+        let (c01, n01) = l.nb_recipe(c, dy);
+        let (c11, c11_from_c10) = if n01 != NONE {
+            (l.nb_recipe(n01, dx).0, false)
+        } else if n10 != NONE {
+            (l.nb_recipe(n10, dy).0, true)
+        } else {
+            (Nb::Scale(l.columns[c as usize].selfc[dx]), false)
+        };
+        Corners { base: l.base(c), c10, c01, c11, c11_from_c10 }
+    }
+
+    /// (c00, c10, c01, c11) at coarse slot k.
+    #[inline(always)]
+    fn at(&self, x: &[f64], k: usize) -> [f64; 4] {
+        let c00 = x[self.base + k];
+        let c10 = self.c10.get(x, k, c00);
+        let c01 = self.c01.get(x, k, c00);
+        let c11 = self.c11.get(x, k, if self.c11_from_c10 { c10 } else { c01 });
+        [c00, c10, c01, c11]
+    }
 }
 
 /// 1D prolongation: (coarse index, neighbour direction sign, main weight, neighbour weight).
@@ -648,17 +802,31 @@ fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64]) {
         let dx = if sx > 0 { XP } else { XM };
         let dy = if sy > 0 { YP } else { YM };
         let w = [wx0 * wy0, wx1 * wy0, wx0 * wy1, wx1 * wy1];
+        let corners = Corners::new(cl, cc, dx, dy);
+        // the in-plane interpolated coarse value at coarse slot kc; the fine slots k = 2kc−1 ..
+        // 2kc+2 all read it, so each is computed once: the two needed at a time (kc and kc ± 1)
+        // have different parities and sit in a two-entry cache indexed by parity
+        let plane = |kc: usize| {
+            let a = corners.at(cx, kc);
+            w[0] * a[0] + w[1] * a[1] + w[2] * a[2] + w[3] * a[3]
+        };
+        let mut cache = [(usize::MAX, 0.0); 2];
+        let mut value = |kc: usize| {
+            let e = &mut cache[kc & 1];
+            if e.0 != kc {
+                *e = (kc, plane(kc));
+            }
+            e.1
+        };
         let (k0, k1) = fl.k_range();
         for (k, ok) in o.iter_mut().enumerate().take(k1).skip(k0) {
             let (kc, sz, wz0, wz1) = prolong_1d(k as i32, nd == Some(2));
             let kn = kc + sz;
-            let a = plane_corners(cl, cx, cc, dx, dy, kc as usize);
-            let va = w[0] * a[0] + w[1] * a[1] + w[2] * a[2] + w[3] * a[3];
+            let va = value(kc as usize);
             let vb = if wz1 == 0.0 {
                 0.0
             } else if kn >= 0 && kn < nz_c {
-                let b = plane_corners(cl, cx, cc, dx, dy, kn as usize);
-                w[0] * b[0] + w[1] * b[1] + w[2] * b[2] + w[3] * b[3]
+                value(kn as usize)
             } else {
                 zs[usize::from(kn >= 0)] * va
             };
@@ -683,6 +851,123 @@ mod tests {
             z_wall_velocity: [[0.0; 2]; 2],
             free_slip_x: false,
             mirror_z: false,
+        }
+    }
+
+    /// Geometries that exercise every boundary branch of the stencil: no-slip walls with the
+    /// second-order closure, a mirror plane, moving z walls, free-slip x planes, an outlet.
+    fn boundary_zoo() -> Vec<(Geometry, bool)> {
+        let mut out = Vec::new();
+        for (n, quad) in [(8, true), (8, false), (1, false), (2, true)] {
+            out.push((duct(n, 6, true), quad));
+        }
+        let mut g = duct(6, 6, false);
+        g.mirror_z = true;
+        g.rows[5].outlet = true;
+        out.push((g, true));
+        let mut g = duct(6, 4, true);
+        g.free_slip_x = true;
+        g.z_wall_velocity = [[0.3, -1.0], [-0.7, 2.0]];
+        out.push((g, true));
+        out
+    }
+
+    fn pseudo_random(len: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        (0..len)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect()
+    }
+
+    /// The residual and the smoother run a branch-free interior loop and send only the z-end
+    /// slots through the general stencil ([`neighbours`]); on every boundary kind and every
+    /// variable they give the general stencil's values bit for bit.
+    #[test]
+    fn interior_loops_match_the_general_stencil_bit_for_bit() {
+        for (g, quad) in boundary_zoo() {
+            for var in [Var::P, Var::U, Var::V, Var::W] {
+                let l = Layout::build(&g, var, quad).unwrap();
+                let (k0, k1) = l.k_range();
+                let mut x = pseudo_random(l.len(), 1);
+                x[..l.nzv].iter_mut().for_each(|v| *v = 0.0); // the zero column
+                let b = pseudo_random(l.len(), 2);
+                let (h, alpha) = (g.h, 0.7);
+                let ih2 = 1.0 / (h * h);
+                // residual
+                let mut r = vec![0.0; l.len()];
+                let rmax = residual(&l, h, alpha, &x, &b, &mut r);
+                let mut r_only = vec![0.0; l.len()];
+                residual_only(&l, h, alpha, &x, &b, &mut r_only);
+                let mut want_max = 0.0f64;
+                for &c in &l.unknown {
+                    let base = l.base(c);
+                    let (nb, sc_in) = nb_bases(&l, c);
+                    for k in k0..k1 {
+                        let (s, sc) = neighbours(&l, &nb, base, k, |i| x[i]);
+                        let diag = alpha + (6.0 - sc_in - sc) * ih2;
+                        let want = b[base + k] - (diag * x[base + k] - s * ih2);
+                        let what = format!("{var:?} nz {} quad {quad} column {c} k {k}", g.nz);
+                        assert_eq!(r[base + k].to_bits(), want.to_bits(), "residual {what}");
+                        assert_eq!(r_only[base + k].to_bits(), want.to_bits(), "residual_only {what}");
+                        want_max = want_max.max(want.abs());
+                    }
+                }
+                assert_eq!(rmax.to_bits(), want_max.to_bits(), "{var:?}: max |r|");
+                // one red and one black half-sweep against a serial general-stencil sweep
+                let mut fast = x.clone();
+                let mut slow = x.clone();
+                for color in [0, 1] {
+                    rbgs(&l, h, alpha, &mut fast, &b, color);
+                    for &c in &l.unknown {
+                        let col = l.columns[c as usize];
+                        let base = l.base(c);
+                        let (nb, sc_in) = nb_bases(&l, c);
+                        let parity = ((col.i + col.j) as usize + color) & 1;
+                        for k in (k0..k1).filter(|k| k & 1 == parity) {
+                            let (s, sc) = neighbours(&l, &nb, base, k, |i| slow[i]);
+                            let diag = alpha + (6.0 - sc_in - sc) * ih2;
+                            slow[base + k] = (b[base + k] + s * ih2) / diag;
+                        }
+                    }
+                    let same = fast.iter().zip(&slow).all(|(a, b)| a.to_bits() == b.to_bits());
+                    assert!(same, "{var:?} nz {} quad {quad}: rbgs colour {color} differs", g.nz);
+                }
+            }
+        }
+    }
+
+    /// At the threshold `α h² = 6` a smoothing-only cycle (two red–black sweeps) cuts the
+    /// residual by at least 4× on every boundary kind and variable (the bound of
+    /// [`SMOOTH_ONLY_ALPHA_H2`] gives ≈ 10× and more), and the solve takes that path and meets
+    /// a tight tolerance without falling back to V-cycles.
+    #[test]
+    fn smoothing_only_cycles_converge_at_the_threshold() {
+        for (g, _) in boundary_zoo().into_iter().filter(|(g, _)| g.nz >= 2) {
+            for var in [Var::P, Var::U, Var::V, Var::W] {
+                let mut mg = Multigrid::new(&g, var, false).unwrap();
+                let alpha = SMOOTH_ONLY_ALPHA_H2 / (g.h * g.h);
+                let l = mg.layout().clone();
+                if l.unknown.is_empty() {
+                    continue;
+                }
+                let b = pseudo_random(l.len(), 3);
+                let mut x = vec![0.0; l.len()];
+                let mut r = vec![0.0; l.len()];
+                let mut prev = residual(&l, g.h, alpha, &x, &b, &mut r);
+                for cycle in 0..4 {
+                    mg.smooth(&mut x, &b, alpha);
+                    let now = residual(&l, g.h, alpha, &x, &b, &mut r);
+                    assert!(now <= 0.25 * prev, "{var:?} nz {} cycle {cycle}: {prev:e} -> {now:e}", g.nz);
+                    prev = now;
+                }
+                let mut x = vec![0.0; l.len()];
+                let tol = Tolerance { rel: 1e-8, abs: 0.0, max_cycles: 50, min_cycles: 0 };
+                let st = mg.solve(&mut x, &b, alpha, tol);
+                assert!(st.residual <= st.target && st.cycles <= SMOOTH_ONLY_MAX, "{var:?} nz {}: {st:?}", g.nz);
+            }
         }
     }
 

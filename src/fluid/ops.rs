@@ -13,7 +13,7 @@
 //! * Gradient at faces: `(p_hi − p_lo)/h`; on the outflow plane `p = 0`, so
 //!   `∂p/∂x = −2 p_lo / h` there.
 
-use super::grid::{for_each_unknown_column, Layout, Status, Var, NONE, XM, XP, YM, YP};
+use super::grid::{for_each_unknown_column, Layout, Nb, Status, Var, NONE, XM, XP, YM, YP};
 use rayon::prelude::*;
 
 const PAR_MIN: usize = 16;
@@ -58,43 +58,76 @@ fn face_flux(t: f64, qm: Option<f64>, q0: f64, q1: f64, qp: Option<f64>) -> f64 
     }
 }
 
-/// Five-point line of values of q around slot k in in-plane direction pair (dm, dp).
-#[inline(always)]
-fn line(l: &Layout, x: &[f64], c: u32, k: usize, dm: usize, dp: usize) -> [Option<f64>; 5] {
-    let q0 = x[l.base(c) + k];
-    let (qm1, cm1) = l.nb_value(x, c, dm, k, q0);
-    let (qp1, cp1) = l.nb_value(x, c, dp, k, q0);
-    let qm2 = (cm1 != NONE).then(|| l.nb_value(x, cm1, dm, k, qm1).0);
-    let qp2 = (cp1 != NONE).then(|| l.nb_value(x, cp1, dp, k, qp1).0);
-    [qm2, Some(qm1), Some(q0), Some(qp1), qp2]
+/// The five-point in-plane line of one column in direction pair (dm, dp), resolved once per
+/// column: the neighbours one and two columns away on each side (the second is absent where
+/// the first is a boundary image).
+#[derive(Clone, Copy)]
+struct Line {
+    base: usize,
+    m1: Nb,
+    m2: Option<Nb>,
+    p1: Nb,
+    p2: Option<Nb>,
+}
+
+impl Line {
+    #[inline(always)]
+    fn new(l: &Layout, c: u32, dm: usize, dp: usize) -> Line {
+        let (m1, cm1) = l.nb_recipe(c, dm);
+        let (p1, cp1) = l.nb_recipe(c, dp);
+        let m2 = (cm1 != NONE).then(|| l.nb_recipe(cm1, dm).0);
+        let p2 = (cp1 != NONE).then(|| l.nb_recipe(cp1, dp).0);
+        Line { base: l.base(c), m1, m2, p1, p2 }
+    }
+
+    /// Values of q at slot k: `[q_{−2}, q_{−1}, q_0, q_{+1}, q_{+2}]`.
+    #[inline(always)]
+    fn at(&self, x: &[f64], k: usize) -> [Option<f64>; 5] {
+        let q0 = x[self.base + k];
+        let qm1 = self.m1.get(x, k, q0);
+        let qp1 = self.p1.get(x, k, q0);
+        let qm2 = self.m2.map(|n| n.get(x, k, qm1));
+        let qp2 = self.p2.map(|n| n.get(x, k, qp1));
+        [qm2, Some(qm1), Some(q0), Some(qp1), qp2]
+    }
 }
 
 /// Line of values in z for a column of q (with wall images).
 #[inline(always)]
 fn zline(l: &Layout, x: &[f64], base: usize, k: usize) -> [Option<f64>; 5] {
-    let n = l.nzv as i64;
-    let q0 = x[base + k];
-    let get = |kk: i64| -> Option<f64> {
-        if kk >= 0 && kk < n {
-            Some(x[base + kk as usize])
-        } else if l.zmirror && kk < 0 {
-            // mirror images below the symmetry plane: q(−k−1) = q(k), w(−k) = −w(k)
-            if l.var == Var::W {
-                (-kk < n).then(|| -x[base + (-kk) as usize])
-            } else {
-                (-kk - 1 < n).then(|| x[base + (-kk - 1) as usize])
-            }
-        } else if l.var != Var::W && kk == -1 {
-            // image across the wall half a cell away (2 U_w − q_1 for a moving wall)
-            Some(l.z_image(0, x[base]))
-        } else if l.var != Var::W && kk == n {
-            Some(l.z_image(1, x[base + (n - 1) as usize]))
-        } else {
-            None
-        }
-    };
     let k = k as i64;
-    [get(k - 2), get(k - 1), Some(q0), get(k + 1), get(k + 2)]
+    let q0 = x[base + k as usize];
+    [
+        zvalue(l, x, base, k - 2),
+        zvalue(l, x, base, k - 1),
+        Some(q0),
+        zvalue(l, x, base, k + 1),
+        zvalue(l, x, base, k + 2),
+    ]
+}
+
+/// Slot `kk` of a column in z, or its image beyond a wall or mirror plane (`None` where the
+/// stencil has no value: beyond the image).
+#[inline(always)]
+fn zvalue(l: &Layout, x: &[f64], base: usize, kk: i64) -> Option<f64> {
+    let n = l.nzv as i64;
+    if kk >= 0 && kk < n {
+        Some(x[base + kk as usize])
+    } else if l.zmirror && kk < 0 {
+        // mirror images below the symmetry plane: q(−k−1) = q(k), w(−k) = −w(k)
+        if l.var == Var::W {
+            (-kk < n).then(|| -x[base + (-kk) as usize])
+        } else {
+            (-kk - 1 < n).then(|| x[base + (-kk - 1) as usize])
+        }
+    } else if l.var != Var::W && kk == -1 {
+        // image across the wall half a cell away (2 U_w − q_1 for a moving wall)
+        Some(l.z_image(0, x[base]))
+    } else if l.var != Var::W && kk == n {
+        Some(l.z_image(1, x[base + (n - 1) as usize]))
+    } else {
+        None
+    }
 }
 
 /// Flux difference along one direction from a five-point line and the two transport velocities.
@@ -128,8 +161,9 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                 let vs = [m.v.base_at(i - 1, j), m.v.base_at(i, j)];
                 let vn = [m.v.base_at(i - 1, j + 1), m.v.base_at(i, j + 1)];
                 let wc = [m.w.base_at(i - 1, j), m.w.base_at(i, j)];
+                let (line_x, line_y) = (Line::new(l, c, XM, XP), Line::new(l, c, YM, YP));
                 for k in k0..k1 {
-                    let lx = line(l, x, c, k, XM, XP);
+                    let lx = line_x.at(x, k);
                     let q0 = x[base + k];
                     let te = 0.5 * (q0 + lx[3].unwrap_or(0.0));
                     let tw = 0.5 * (q0 + lx[1].unwrap_or(0.0));
@@ -138,7 +172,7 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                     let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
                     let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
                     o[k] = flux_diff(&lx, tw, te)
-                        + flux_diff(&line(l, x, c, k, YM, YP), ts, tn)
+                        + flux_diff(&line_y.at(x, k), ts, tn)
                         + flux_diff(&zline(l, x, base, k), tb, tt);
                 }
             }
@@ -147,8 +181,9 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                 let uw = [m.u.base_at(i, j - 1), m.u.base_at(i, j)];
                 let ue = [m.u.base_at(i + 1, j - 1), m.u.base_at(i + 1, j)];
                 let wc = [m.w.base_at(i, j - 1), m.w.base_at(i, j)];
+                let (line_x, line_y) = (Line::new(l, c, XM, XP), Line::new(l, c, YM, YP));
                 for k in k0..k1 {
-                    let ly = line(l, x, c, k, YM, YP);
+                    let ly = line_y.at(x, k);
                     let q0 = x[base + k];
                     let tn = 0.5 * (q0 + ly[3].unwrap_or(0.0));
                     let ts = 0.5 * (q0 + ly[1].unwrap_or(0.0));
@@ -156,7 +191,7 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                     let tw = 0.5 * (u[uw[0] + k] + u[uw[1] + k]);
                     let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
                     let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
-                    o[k] = flux_diff(&line(l, x, c, k, XM, XP), tw, te)
+                    o[k] = flux_diff(&line_x.at(x, k), tw, te)
                         + flux_diff(&ly, ts, tn)
                         + flux_diff(&zline(l, x, base, k), tb, tt);
                 }
@@ -167,6 +202,7 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                 let ue = m.u.base_at(i + 1, j);
                 let vs = m.v.base_at(i, j);
                 let vn = m.v.base_at(i, j + 1);
+                let (line_x, line_y) = (Line::new(l, c, XM, XP), Line::new(l, c, YM, YP));
                 for k in k0..k1 {
                     let lz = zline(l, x, base, k);
                     let q0 = x[base + k];
@@ -176,8 +212,8 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                     let tw = 0.5 * (u[uw + k - 1] + u[uw + k]);
                     let tn = 0.5 * (v[vn + k - 1] + v[vn + k]);
                     let ts = 0.5 * (v[vs + k - 1] + v[vs + k]);
-                    o[k] = flux_diff(&line(l, x, c, k, XM, XP), tw, te)
-                        + flux_diff(&line(l, x, c, k, YM, YP), ts, tn)
+                    o[k] = flux_diff(&line_x.at(x, k), tw, te)
+                        + flux_diff(&line_y.at(x, k), ts, tn)
                         + flux_diff(&lz, tb, tt);
                 }
             }
