@@ -19,7 +19,9 @@
 //! 2. **momentum right-hand side** — `b = −Re_a (a1 u^n + a2 u^{n−1})/Δt
 //!    − Re_a ((1+ω) N^n − ω N^{n−1}) − ∇p^n + f`;
 //! 3. **viscous solve** — `(α − Δ) u* = b`, one multigrid solve per component (implicit
-//!    viscosity: the step is set by the advective CFL number only, at any Re);
+//!    viscosity: the step is set by the advective CFL number only, at any Re; at moderate and
+//!    high Re, where `α h² ≥ 6`, the solve smooths on the finest level instead of cycling, see
+//!    [`multigrid`]);
 //! 4. **project** — `−Δψ = −∇·u*`, `u^{n+1} = u* − ∇ψ`, and the rotational pressure update
 //!    `p^{n+1} = p^n + α ψ − ∇·u*` (Guermond & Shen): the last term makes the pressure converge
 //!    in a few steps in the Stokes limit, where the plain update `α ψ` would crawl like an
