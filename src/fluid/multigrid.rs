@@ -596,7 +596,7 @@ pub fn rbgs(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], color: usi
         }
         // the interior slots of this colour: the same arithmetic in the same order, no branch
         let diag = alpha + (6.0 - sc_in - 0.0) * ih2;
-        let (b0, b1, b2, b3) = (nb.base[0], nb.base[1], nb.base[2], nb.base[3]);
+        let [b0, b1, b2, b3] = nb.base;
         let [w0, w1, w2, w3] = nb.w;
         let bs = &b[base..base + nzv];
         let mut k = k0 + ((k0 + parity) & 1);

@@ -155,13 +155,13 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
         let base = l.base(c);
         let (i, j) = (col.i, col.j);
         let (k0, k1) = l.k_range();
+        let (line_x, line_y) = (Line::new(l, c, XM, XP), Line::new(l, c, YM, YP));
         match a {
             0 => {
                 // u at x-face (i, j): cells (i-1, j) and (i, j)
                 let vs = [m.v.base_at(i - 1, j), m.v.base_at(i, j)];
                 let vn = [m.v.base_at(i - 1, j + 1), m.v.base_at(i, j + 1)];
                 let wc = [m.w.base_at(i - 1, j), m.w.base_at(i, j)];
-                let (line_x, line_y) = (Line::new(l, c, XM, XP), Line::new(l, c, YM, YP));
                 for k in k0..k1 {
                     let lx = line_x.at(x, k);
                     let q0 = x[base + k];
@@ -181,7 +181,6 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                 let uw = [m.u.base_at(i, j - 1), m.u.base_at(i, j)];
                 let ue = [m.u.base_at(i + 1, j - 1), m.u.base_at(i + 1, j)];
                 let wc = [m.w.base_at(i, j - 1), m.w.base_at(i, j)];
-                let (line_x, line_y) = (Line::new(l, c, XM, XP), Line::new(l, c, YM, YP));
                 for k in k0..k1 {
                     let ly = line_y.at(x, k);
                     let q0 = x[base + k];
@@ -202,7 +201,6 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                 let ue = m.u.base_at(i + 1, j);
                 let vs = m.v.base_at(i, j);
                 let vn = m.v.base_at(i, j + 1);
-                let (line_x, line_y) = (Line::new(l, c, XM, XP), Line::new(l, c, YM, YP));
                 for k in k0..k1 {
                     let lz = zline(l, x, base, k);
                     let q0 = x[base + k];
