@@ -150,6 +150,37 @@ pub fn write_summary(dir: &Path, rows: &[Row]) -> Result<()> {
     std::fs::write(&pc, csv).map_err(|e| Error::io(&pc, e))
 }
 
+/// One legend name per run: its case name, and where runs of one case are compared, what
+/// tells them apart — the cells per diameter if they differ, else the log's file stem, else
+/// its path.
+pub fn run_labels(runs: &[(PathBuf, Log)]) -> Vec<String> {
+    let mut labels: Vec<String> = runs
+        .iter()
+        .map(|(p, log)| log.metadata.get("case").cloned().unwrap_or_else(|| p.display().to_string()))
+        .collect();
+    let cpd = |i: usize| runs[i].1.metadata.get("cells_per_diameter").map(|c| format!("{c} cpd"));
+    let stem = |i: usize| runs[i].0.file_stem().map(|s| s.to_string_lossy().into_owned());
+    let path = |i: usize| Some(runs[i].0.display().to_string());
+    for extra in [&cpd as &dyn Fn(usize) -> Option<String>, &stem, &path] {
+        let before = labels.clone();
+        for (i, label) in labels.iter_mut().enumerate() {
+            let group: Vec<usize> = (0..runs.len()).filter(|&j| before[j] == before[i]).collect();
+            // append where the group shares the label but not this distinction
+            if group.len() > 1 && group.iter().any(|&j| extra(j) != extra(i)) {
+                if let Some(e) = extra(i) {
+                    *label = format!("{label} · {e}");
+                }
+            }
+        }
+    }
+    labels
+}
+
+/// `name` with every character outside `[A-Za-z0-9._-]` replaced by `_`.
+fn file_safe(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || "._-".contains(c) { c } else { '_' }).collect()
+}
+
 /// The region of the mid-plane around the corner shown by the trajectory and section plots.
 const CORNER_VIEW: [f64; 4] = [-W / 2.0 - 1.0, W / 2.0 + 9.0, -W / 2.0 - 7.0, W / 2.0 + 1.0];
 
@@ -166,8 +197,11 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
     use super::plots::{write_chart, Chart, Curve};
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let log_of = |r: &Row| runs.iter().find(|(p, _)| p.display().to_string() == r.run).map(|(_, l)| l);
-    let many = rows.len() > 1;
-    let label = |r: &Row| if many { format!("{} #{}", r.case, r.passage.capsule) } else { r.case.clone() };
+    let names = run_labels(runs);
+    let run_of = |r: &Row| runs.iter().position(|(p, _)| p.display().to_string() == r.run);
+    let name_of = |r: &Row| run_of(r).map(|i| names[i].clone()).unwrap_or_else(|| r.case.clone());
+    let several = |r: &Row| rows.iter().filter(|q| q.run == r.run).count() > 1;
+    let label = |r: &Row| if several(r) { format!("{} #{}", name_of(r), r.passage.capsule) } else { name_of(r) };
     let curves = |q: &str, scale: &dyn Fn(&Row) -> Option<f64>| -> Vec<Curve> {
         rows.iter()
             .filter_map(|r| {
@@ -233,8 +267,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
     )?;
     // interspacings of every run
     let mut d = Vec::new();
-    for (p, log) in runs {
-        let case = log.metadata.get("case").cloned().unwrap_or_else(|| p.display().to_string());
+    for ((_, log), case) in runs.iter().zip(&names) {
         for (name, s) in log.series.iter().filter(|(n, _)| n.starts_with("pair/")) {
             let i = name.trim_start_matches("pair/").trim_end_matches("/d");
             d.push(Curve::line(format!("{case} d{i}"), s.t.iter().copied().zip(s.v.iter().copied()).collect()));
@@ -245,8 +278,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
     let mut sections: Vec<String> = Vec::new();
     let mut tr = Vec::new();
     let mut arms = None;
-    for (p, log) in runs {
-        let case = log.metadata.get("case").cloned().unwrap_or_else(|| p.display().to_string());
+    for ((_, log), case) in runs.iter().zip(&names) {
         if arms.is_none() {
             arms = meta::<f64>(log, "inlet_length").zip(meta::<f64>(log, "outlet_length"));
         }
@@ -278,7 +310,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
     }
     // membrane sections by the mid-plane around the corner, one figure per run, at times
     // relative to Vmin of its first capsule
-    for (p, log) in runs {
+    for ((p, log), name) in runs.iter().zip(&names) {
         let Some(r0) = rows.iter().find(|r| r.run == p.display().to_string()) else { continue };
         let Some(a) = meta::<f64>(log, "inlet_length").zip(meta::<f64>(log, "outlet_length")) else { continue };
         let mut sec = Vec::new();
@@ -300,8 +332,8 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
         if sec.is_empty() {
             continue;
         }
-        let stem = format!("outlines_{}", r0.case);
-        let title = format!("{}: membrane in the mid-plane z = 0", r0.case);
+        let stem = format!("outlines_{}", file_safe(name));
+        let title = format!("{name}: membrane in the mid-plane z = 0");
         let ch = Chart {
             title: &title,
             x_label: "x (a)",
@@ -340,4 +372,36 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
     }
     written.extend(sections);
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn log(case: &str, cpd: u32) -> Log {
+        let mut l = Log::default();
+        l.metadata.insert("case".into(), case.into());
+        l.metadata.insert("cells_per_diameter".into(), cpd.to_string());
+        l
+    }
+
+    #[test]
+    fn legend_names_tell_runs_of_one_case_apart() {
+        let runs = vec![
+            (PathBuf::from("r/q16.mcap"), log("quickstart", 16)),
+            (PathBuf::from("r/q32.mcap"), log("quickstart", 32)),
+            (PathBuf::from("r/q32b.mcap"), log("quickstart", 32)),
+            (PathBuf::from("r/pair.mcap"), log("pair", 16)),
+            (PathBuf::from("a/x.mcap"), log("x", 16)),
+            (PathBuf::from("b/x.mcap"), log("x", 16)),
+        ];
+        let l = run_labels(&runs);
+        assert_eq!(l[0], "quickstart · 16 cpd");
+        assert_eq!(l[1], "quickstart · 32 cpd · q32");
+        assert_eq!(l[2], "quickstart · 32 cpd · q32b");
+        assert_eq!(l[3], "pair");
+        assert_eq!(l[4], "x · a/x.mcap");
+        assert_eq!(l[5], "x · b/x.mcap");
+        assert_eq!(file_safe(&l[1]), "quickstart___32_cpd___q32");
+    }
 }

@@ -590,11 +590,12 @@ impl Case {
         }
         let n = &self.numerics;
         let cpd = n.cells_per_diameter;
-        if !(4..=128).contains(&cpd) || !cpd.is_power_of_two() {
+        let halvings = cpd.is_power_of_two() || (cpd % 3 == 0 && (cpd / 3).is_power_of_two());
+        if !(4..=128).contains(&cpd) || !halvings {
             return Err(Error::case(
                 "numerics.cells_per_diameter",
                 cpd,
-                "one of 4, 8, 16, 32, 64, 128 (cells across the duct = 1.5 × that = 3·2^k, so that every multigrid level stays face-aligned down to 3 cells across)",
+                "one of 4, 8, 12, 16, 24, 32, 48, 64, 96, 128 (cells across the duct = 1.5 × that = 3·2^k or 9·2^k, so that the multigrid levels halve exactly down to 3 or 9 cells across)",
             ));
         }
         // above ≈ 1 the explicit advection goes unstable; up to 2 is accepted for stress tests

@@ -6,6 +6,12 @@
 //! two coupled unknowns), and every coarse solve is two triangular sweeps. A singular
 //! (pure-Neumann) operator is made regular by pinning its first unknown, which is exact for
 //! the consistent right-hand sides multigrid hands it (the mean is removed afterwards).
+//!
+//! The unknowns are numbered by reverse Cuthill–McKee ([`rcm_order`]) before factoring: the
+//! grid's own numbering (row by row in y, then z) gives a half-bandwidth of a whole row of
+//! the outlet arm times nz — tens of thousands once the coarsest level is 9 or 18 cells
+//! across (12, 24, 48 cells per diameter) — while breadth-first fronts along the duct keep it
+//! near twice the duct's cross-section (in unknowns), whatever the arms' lengths.
 
 /// `L` of `A = L Lᵀ`, row i holding columns `i − bw ..= i`.
 pub struct BandCholesky {
@@ -81,6 +87,79 @@ impl BandCholesky {
     }
 }
 
+/// Reverse Cuthill–McKee numbering of the symmetric graph `adj` (neighbour lists): the
+/// permutation `order[new] = old`. Each connected component is numbered breadth-first from a
+/// pseudo-peripheral node (George & Liu: restart from the lowest-degree node of the last
+/// front until the eccentricity stops growing), neighbours in order of increasing degree, and
+/// the whole numbering is reversed. Two unknowns coupled by an edge then lie in the same or in
+/// neighbouring fronts, so the half-bandwidth is below the size of the two largest adjacent
+/// fronts.
+pub fn rcm_order(adj: &[Vec<usize>]) -> Vec<usize> {
+    let n = adj.len();
+    let mut order = Vec::with_capacity(n);
+    let mut seen = vec![false; n];
+    for s in 0..n {
+        if seen[s] {
+            continue;
+        }
+        let root = peripheral(adj, s);
+        let mut head = order.len();
+        seen[root] = true;
+        order.push(root);
+        while head < order.len() {
+            let v = order[head];
+            head += 1;
+            let mut next: Vec<usize> = adj[v].iter().copied().filter(|&u| !seen[u]).collect();
+            next.sort_by_key(|&u| adj[u].len());
+            for u in next {
+                if !seen[u] {
+                    seen[u] = true;
+                    order.push(u);
+                }
+            }
+        }
+    }
+    order.reverse();
+    order
+}
+
+/// A pseudo-peripheral node of the component of `s`.
+fn peripheral(adj: &[Vec<usize>], s: usize) -> usize {
+    let (mut root, (mut ecc, mut last)) = (s, fronts(adj, s));
+    loop {
+        let Some(&cand) = last.iter().min_by_key(|&&u| adj[u].len()) else { return root };
+        let (e, l) = fronts(adj, cand);
+        if e <= ecc {
+            return root;
+        }
+        (root, ecc, last) = (cand, e, l);
+    }
+}
+
+/// Breadth-first search from `root`: its eccentricity and its last front.
+fn fronts(adj: &[Vec<usize>], root: usize) -> (usize, Vec<usize>) {
+    let mut dist = vec![usize::MAX; adj.len()];
+    dist[root] = 0;
+    let mut front = vec![root];
+    let mut ecc = 0;
+    loop {
+        let mut next = Vec::new();
+        for &v in &front {
+            for &u in &adj[v] {
+                if dist[u] == usize::MAX {
+                    dist[u] = ecc + 1;
+                    next.push(u);
+                }
+            }
+        }
+        if next.is_empty() {
+            return (ecc, front);
+        }
+        ecc += 1;
+        front = next;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,5 +194,77 @@ mod tests {
         for i in 0..n {
             assert!((b[i] - xs[i]).abs() < 1e-12);
         }
+    }
+
+    /// Half-bandwidth of `adj` under the numbering `order[new] = old`.
+    fn bandwidth(adj: &[Vec<usize>], order: &[usize]) -> usize {
+        let mut pos = vec![0; order.len()];
+        for (new, &old) in order.iter().enumerate() {
+            pos[old] = new;
+        }
+        let mut bw = 0;
+        for (v, nb) in adj.iter().enumerate() {
+            for &u in nb {
+                bw = bw.max(pos[v].abs_diff(pos[u]));
+            }
+        }
+        bw
+    }
+
+    /// 7-point graph of an L-shaped duct, `w` × `w` cells across and `nz` deep: a vertical arm
+    /// of `len` rows, then a horizontal arm of `len` columns leaving the top `w` rows, numbered
+    /// row by row (y), each row in x, each column in z — the grid layout's own order.
+    fn l_duct(w: usize, len: usize, nz: usize) -> Vec<Vec<usize>> {
+        let rows: Vec<(usize, usize)> = (0..len + w).map(|j| if j < len { (0, w) } else { (0, w + len) }).collect();
+        let mut id = std::collections::HashMap::new();
+        for (j, &(x0, x1)) in rows.iter().enumerate() {
+            for i in x0..x1 {
+                for k in 0..nz {
+                    let n = id.len();
+                    id.insert((i, j, k), n);
+                }
+            }
+        }
+        let mut adj = vec![Vec::new(); id.len()];
+        for (&(i, j, k), &v) in &id {
+            let nbs = [(i + 1, j, k), (i, j + 1, k), (i, j, k + 1)];
+            for q in nbs {
+                if let Some(&u) = id.get(&q) {
+                    adj[v].push(u);
+                    adj[u].push(v);
+                }
+            }
+        }
+        adj
+    }
+
+    #[test]
+    fn rcm_keeps_the_band_of_a_long_duct_near_its_cross_section() {
+        // 9 × 9 cross-section, 9 deep, arms of 120 cells: the natural numbering couples a
+        // column to the one a whole outlet row (129 columns × 9) away
+        let (w, len, nz) = (9, 120, 9);
+        let adj = l_duct(w, len, nz);
+        let n = adj.len();
+        let natural: Vec<usize> = (0..n).collect();
+        let order = rcm_order(&adj);
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, natural, "a permutation");
+        let (b0, b1) = (bandwidth(&adj, &natural), bandwidth(&adj, &order));
+        assert!(b0 >= (w + len - 1) * nz, "natural band {b0}");
+        // two adjacent fronts of a cross-section (w·nz unknowns) each, with slack for the
+        // diagonal fronts that sweep around the corner
+        assert!(b1 <= 3 * w * nz, "RCM band {b1} against cross-section {}", w * nz);
+    }
+
+    #[test]
+    fn rcm_numbers_every_component() {
+        // two separate paths and an isolated node
+        let adj = vec![vec![1], vec![0, 2], vec![1], vec![4], vec![3], vec![]];
+        let order = rcm_order(&adj);
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..6).collect::<Vec<_>>());
+        assert!(bandwidth(&adj, &order) <= 1);
     }
 }

@@ -13,9 +13,10 @@
 //!   prolong linearly (weights 3/4, 1/4, the boundary value from the same descriptors as the
 //!   operator); face-type directions use full weighting (1/4, 1/2, 1/4) and linear interpolation.
 //! * Coarse operators are rediscretised on the coarse grid (spacing 2h). Levels stop when the
-//!   grid no longer halves exactly (3 cells across the duct for N = 3·2^k).
+//!   grid no longer halves exactly (3 cells across the duct for N = 3·2^k, 9 for N = 9·2^k;
+//!   a half grid also stops when its nz is odd).
 //! * Coarsest level: for the pressure (α = 0, fixed operator) a banded Cholesky factor computed
-//!   once ([`super::band`]); for the viscous problems conjugate gradients to 1e−12 relative
+//!   once, its unknowns numbered by reverse Cuthill–McKee ([`super::band`]); for the viscous problems conjugate gradients to 1e−12 relative
 //!   (with no-slip walls across the duct their coarsest operator is well conditioned, κ ≈ 6).
 //!   Plain smoothing would stall on the long, thin coarsest grid of an arm.
 //! * Singular problems (pure Neumann/periodic pressure of the periodic duct): the mean is
@@ -41,7 +42,7 @@
 //! Stopping rule: `max|b − A x| ≤ max(rel · max|b|, abs)` on the unknown slots, at most
 //! `max_cycles` cycles; the solve reports cycles and the final residual.
 
-use super::band::BandCholesky;
+use super::band::{self, BandCholesky};
 use super::grid::{for_each_unknown_column, Geometry, Layout, Nb, Status, Var, NONE, XM, XP, YM, YP};
 use crate::error::Result;
 use rayon::prelude::*;
@@ -114,6 +115,12 @@ const SMOOTH_ONLY_ALPHA_H2: f64 = 6.0;
 /// boundary rows whose diagonal dominance is weaker than the interior's).
 const SMOOTH_ONLY_MAX: u32 = 8;
 
+/// Largest band (entries of `L`, 8 bytes each) of the coarsest pressure factor: 256 MB. The
+/// coarsest level of 24 and 48 cells per diameter on a half grid (18 × 9 cells across, h =
+/// a/6, ≈ 49 k unknowns at the corner case's arms) needs about half of it; above it the
+/// coarsest solve falls back to conjugate gradients.
+const DIRECT_MAX_ENTRIES: usize = 1 << 25;
+
 /// Minimum columns per rayon task: enough work to amortise scheduling.
 const PAR_MIN: usize = 32;
 
@@ -162,20 +169,17 @@ impl Multigrid {
         let Some(l) = self.levels.last() else { return self };
         let lay = &l.layout;
         let (k0, k1) = lay.k_range();
-        let mut slots = Vec::new();
-        let mut index = vec![usize::MAX; lay.len()];
-        for &c in &lay.unknown {
-            for k in k0..k1 {
-                index[lay.base(c) + k] = slots.len();
-                slots.push(lay.base(c) + k);
+        let natural: Vec<usize> = lay.unknown.iter().flat_map(|&c| (k0..k1).map(move |k| lay.base(c) + k)).collect();
+        let index_of = |slots: &[usize]| {
+            let mut index = vec![usize::MAX; lay.len()];
+            for (row, &s) in slots.iter().enumerate() {
+                index[s] = row;
             }
-        }
+            index
+        };
         let ih2 = 1.0 / (l.h * l.h);
-        let singular = self.singular;
-        let entries = |row: usize| -> Vec<(usize, f64)> {
-            if singular && row == 0 {
-                return vec![(0, 1.0)];
-            }
+        // the operator's row of slot `slots[row]`: (column, coefficient) of every unknown
+        let stencil = |slots: &[usize], index: &[usize], row: usize| -> Vec<(usize, f64)> {
             let s = slots[row];
             let c = (s / lay.nzv - 1) as u32;
             let k = s % lay.nzv;
@@ -184,7 +188,7 @@ impl Multigrid {
             let mut out = Vec::with_capacity(7);
             let mut push = |idx: usize, w: f64| {
                 let j = index[idx];
-                if j != usize::MAX && !(singular && j == 0) {
+                if j != usize::MAX {
                     out.push((j, -w * ih2));
                 }
             };
@@ -208,7 +212,23 @@ impl Multigrid {
             out.push((row, (6.0 - sc_in - sc) * ih2));
             out
         };
-        if let Some(f) = BandCholesky::factor(slots.len(), &entries, 1 << 24) {
+        // renumber by reverse Cuthill–McKee: the band of the grid's own order grows with the
+        // length of the outlet arm's rows, that of RCM with the cross-section only
+        let natural_index = index_of(&natural);
+        let adj: Vec<Vec<usize>> = (0..natural.len())
+            .map(|r| stencil(&natural, &natural_index, r).into_iter().map(|(j, _)| j).filter(|&j| j != r).collect())
+            .collect();
+        let slots: Vec<usize> = band::rcm_order(&adj).into_iter().map(|old| natural[old]).collect();
+        let index = index_of(&slots);
+        let singular = self.singular;
+        // a singular (pure Neumann) operator: pin the first unknown
+        let entries = |row: usize| -> Vec<(usize, f64)> {
+            if singular && row == 0 {
+                return vec![(0, 1.0)];
+            }
+            stencil(&slots, &index, row).into_iter().filter(|&(j, _)| !(singular && j == 0)).collect()
+        };
+        if let Some(f) = BandCholesky::factor(slots.len(), &entries, DIRECT_MAX_ENTRIES) {
             self.direct = Some((f, slots));
         }
         self

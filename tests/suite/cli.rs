@@ -167,7 +167,7 @@ fn invalid_cases_name_the_field() {
         (base.replace("re = 50.0", "re = 0.0"), "physics.re"),
         (base.replace("re = 50.0", "re = -3.0"), "physics.re"),
         (base.replace("re = 50.0", "re = \"fast\""), "re"),
-        (base.replace("cells_per_diameter = 8", "cells_per_diameter = 12"), "numerics.cells_per_diameter"),
+        (base.replace("cells_per_diameter = 8", "cells_per_diameter = 20"), "numerics.cells_per_diameter"),
         (base.replace("inlet_length = 6.0", "inlet_length = 2.0"), "geometry.inlet_length"),
         (base.replace("outlet_length = 9.0", "outlet_length = 9.5"), "geometry.outlet_length"),
         (base.replace("[stop]", "[stop]\nspeed = 3"), "speed"),
