@@ -253,9 +253,11 @@ mod tests {
         let last = flip.len() - 1;
         flip[last] ^= 0x40;
         assert!(Checkpoint::decode(&flip, p).unwrap_err().to_string().contains("checksum"));
-        let mut v2 = bytes.clone();
-        v2[MAGIC.len()] = 2;
-        assert!(Checkpoint::decode(&v2, p).unwrap_err().to_string().contains("format version 2"));
+        let mut other = bytes.clone();
+        let next = FORMAT_VERSION + 1;
+        other[MAGIC.len()..MAGIC.len() + 4].copy_from_slice(&next.to_le_bytes());
+        let e = Checkpoint::decode(&other, p).unwrap_err().to_string();
+        assert!(e.contains(&format!("format version {next}")), "{e}");
         assert!(Checkpoint::decode(b"name = \"t\"", p).unwrap_err().to_string().contains("not a capsule-view"));
     }
 

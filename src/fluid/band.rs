@@ -66,25 +66,40 @@ impl BandCholesky {
         Some(BandCholesky { n, bw, l })
     }
 
-    /// Solve `A x = b` in place.
-    #[allow(clippy::needless_range_loop)] // triangular sweeps read the band by index
+    /// Solve `A x = b` in place: `L y = b` by rows (each a dot product over the row's band,
+    /// four partial sums so that the additions do not wait on each other), then `Lᵀ x = y` by
+    /// columns of `Lᵀ`, i.e. rows of `L` (each an independent update of the unknowns before
+    /// it) — both sweeps read `L` row by row, in storage order.
     pub fn solve(&self, x: &mut [f64]) {
         let (n, bw, w) = (self.n, self.bw, self.bw + 1);
         for i in 0..n {
-            let mut s = x[i];
-            for k in i.saturating_sub(bw)..i {
-                s -= self.l[i * w + (k + bw - i)] * x[k];
-            }
-            x[i] = s / self.l[i * w + bw];
+            let k0 = i.saturating_sub(bw);
+            let row = &self.l[i * w + (k0 + bw - i)..i * w + bw];
+            x[i] = (x[i] - dot(row, &x[k0..i])) / self.l[i * w + bw];
         }
         for i in (0..n).rev() {
-            let mut s = x[i];
-            for k in i + 1..n.min(i + bw + 1) {
-                s -= self.l[k * w + (i + bw - k)] * x[k];
+            x[i] /= self.l[i * w + bw];
+            let xi = x[i];
+            let k0 = i.saturating_sub(bw);
+            let row = &self.l[i * w + (k0 + bw - i)..i * w + bw];
+            for (xk, &lik) in x[k0..i].iter_mut().zip(row) {
+                *xk -= lik * xi;
             }
-            x[i] = s / self.l[i * w + bw];
         }
     }
+}
+
+/// `Σ a_k b_k` with four partial sums.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(p, q)| p * q).sum();
+    for (p, q) in ca.zip(cb) {
+        for ((s, &x), &y) in acc.iter_mut().zip(p).zip(q) {
+            *s += x * y;
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// Reverse Cuthill–McKee numbering of the symmetric graph `adj` (neighbour lists): the
