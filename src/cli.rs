@@ -544,7 +544,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Bench { cells_across, re, steps, repeats } => {
             let bw = bench::copy_bandwidth();
             out!("copy bandwidth (parallel, read+write): {:.2} GB/s", bw / 1e9);
-            out!("| cells across | fluid cells | step [ms] | Mcell-updates/s | advection [ms] | viscous [ms] | projection [ms] | traffic/step [MB] | effective BW [GB/s] | % of copy | visc cycles | p cycles |");
+            out!("| cells across | fluid cells | step [ms] | Mcell-updates/s | advection [ms] | viscous [ms] | projection [ms] | traffic/step [MB] | effective BW [GB/s] | % of copy | visc cycles (V or smoothing-only) | p V-cycles |");
             out!("|---|---|---|---|---|---|---|---|---|---|---|---|");
             for n in cells_across {
                 let r = bench::run(n, re, 5, steps, repeats)?;

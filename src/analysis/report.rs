@@ -151,17 +151,18 @@ pub fn write_summary(dir: &Path, rows: &[Row]) -> Result<()> {
 }
 
 /// One legend name per run: its case name, and where runs of one case are compared, what
-/// tells them apart — the cells per diameter if they differ, else the log's file stem, else
-/// its path.
+/// tells them apart — the cells per diameter, then the membrane level, where they differ,
+/// else the log's file stem, else its path.
 pub fn run_labels(runs: &[(PathBuf, Log)]) -> Vec<String> {
     let mut labels: Vec<String> = runs
         .iter()
         .map(|(p, log)| log.metadata.get("case").cloned().unwrap_or_else(|| p.display().to_string()))
         .collect();
     let cpd = |i: usize| runs[i].1.metadata.get("cells_per_diameter").map(|c| format!("{c} cpd"));
+    let level = |i: usize| runs[i].1.metadata.get("mesh_level").map(|l| format!("level {l}"));
     let stem = |i: usize| runs[i].0.file_stem().map(|s| s.to_string_lossy().into_owned());
     let path = |i: usize| Some(runs[i].0.display().to_string());
-    for extra in [&cpd as &dyn Fn(usize) -> Option<String>, &stem, &path] {
+    for extra in [&cpd as &dyn Fn(usize) -> Option<String>, &level, &stem, &path] {
         let before = labels.clone();
         for (i, label) in labels.iter_mut().enumerate() {
             let group: Vec<usize> = (0..runs.len()).filter(|&j| before[j] == before[i]).collect();
@@ -382,21 +383,25 @@ mod tests {
         let mut l = Log::default();
         l.metadata.insert("case".into(), case.into());
         l.metadata.insert("cells_per_diameter".into(), cpd.to_string());
+        l.metadata.insert("mesh_level".into(), "3".into());
         l
     }
 
     #[test]
     fn legend_names_tell_runs_of_one_case_apart() {
-        let runs = vec![
+        let mut runs = vec![
             (PathBuf::from("r/q16.mcap"), log("quickstart", 16)),
             (PathBuf::from("r/q32.mcap"), log("quickstart", 32)),
             (PathBuf::from("r/q32b.mcap"), log("quickstart", 32)),
             (PathBuf::from("r/pair.mcap"), log("pair", 16)),
             (PathBuf::from("a/x.mcap"), log("x", 16)),
             (PathBuf::from("b/x.mcap"), log("x", 16)),
+            (PathBuf::from("r/q16l4.mcap"), log("quickstart", 16)),
         ];
+        runs[6].1.metadata.insert("mesh_level".into(), "4".into());
         let l = run_labels(&runs);
-        assert_eq!(l[0], "quickstart · 16 cpd");
+        assert_eq!(l[0], "quickstart · 16 cpd · level 3");
+        assert_eq!(l[6], "quickstart · 16 cpd · level 4");
         assert_eq!(l[1], "quickstart · 32 cpd · q32");
         assert_eq!(l[2], "quickstart · 32 cpd · q32b");
         assert_eq!(l[3], "pair");

@@ -590,7 +590,7 @@ impl Case {
         }
         let n = &self.numerics;
         let cpd = n.cells_per_diameter;
-        let halvings = cpd.is_power_of_two() || (cpd % 3 == 0 && (cpd / 3).is_power_of_two());
+        let halvings = cpd.is_power_of_two() || (cpd.is_multiple_of(3) && (cpd / 3).is_power_of_two());
         if !(4..=128).contains(&cpd) || !halvings {
             return Err(Error::case(
                 "numerics.cells_per_diameter",
