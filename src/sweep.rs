@@ -31,7 +31,7 @@ pub struct Job {
 /// sweep as the same flags.
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct Overrides {
-    /// Override numerics.cells_per_diameter (4, 8, 16, 32, 64, 128).
+    /// Override numerics.cells_per_diameter (4, 8, 12, 16, 24, 32, 48, 64, 96, 128).
     #[arg(long)]
     pub cells_per_diameter: Option<u32>,
     /// Override capsule.mesh_level (2..=5: 162, 642, 2562, 10242 nodes).
