@@ -17,7 +17,7 @@ use capsule_view::record::mcap_sink::{self, McapSink};
 use capsule_view::record::rerun_sink::{Display, RerunSink, Target};
 use capsule_view::record::CheckpointTarget;
 use capsule_view::record::Recorders;
-use capsule_view::sim::{Progress, Simulation, StopReason};
+use capsule_view::sim::{Profile, Progress, Simulation, StopReason};
 use capsule_view::sweep::{self, Overrides};
 use clap::{Args, Parser, Subcommand};
 use std::collections::BTreeMap;
@@ -583,6 +583,18 @@ struct Sinks {
     mcap: Option<PathBuf>,
 }
 
+/// "stage 1.23 s (45%), …" of every stage that took time.
+fn stage_line(profile: &Profile) -> String {
+    let total = profile.total().max(1e-12);
+    let stages: Vec<String> = profile
+        .rows()
+        .iter()
+        .filter(|(_, v)| *v > 0.0)
+        .map(|(k, v)| format!("{k} {v:.2} s ({:.0}%)", 100.0 * v / total))
+        .collect();
+    stages.join(", ")
+}
+
 /// The MCAP metadata record of a run: the case and its parameters (`report` matches runs by
 /// them; `replay` rebuilds the walls from the geometry entries).
 fn run_metadata(case: &Case, n_across: usize) -> BTreeMap<String, String> {
@@ -861,6 +873,11 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
         out!("  peak memory           {mb:.0} MB");
     }
     let written = rec.checkpoint.as_ref().map_or(0, |c| c.written);
+    // a run that stopped early (unstable, interrupted, an error) prints its profile here; a
+    // completed one below, with its summary
+    if !matches!(&result, Ok(s) if s.stop != StopReason::Interrupted) && profile.total() > 0.0 {
+        out!("  time by stage         {}", stage_line(&profile));
+    }
     let summary = result?;
     // a log that could not be closed (a full disk) fails the run
     closed.context("closing the MCAP log")?;
@@ -882,15 +899,7 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
     out!("  simulated time        {:.4} a/U0", summary.sim_time);
     out!("  wall time             {:.2} s", summary.wall_seconds);
     out!("  cell updates / s      {:.3e} ({} cells)", summary.cell_updates_per_second, summary.cells);
-    let total = summary.profile.total().max(1e-12);
-    let stages: Vec<String> = summary
-        .profile
-        .rows()
-        .iter()
-        .filter(|(_, v)| *v > 0.0)
-        .map(|(k, v)| format!("{k} {v:.2} s ({:.0}%)", 100.0 * v / total))
-        .collect();
-    out!("  time by stage         {}", stages.join(", "));
+    out!("  time by stage         {}", stage_line(&summary.profile));
     for c in &sim.capsules {
         if let Ok(s) = c.scalars() {
             out!(

@@ -165,6 +165,10 @@ fn ctrl_c_then_resume_reproduces_the_uninterrupted_log() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "Ctrl-C exits 130 (did the run end before the signal?):\n{err}");
     assert!(err.contains("interrupted at step") && err.contains("--resume b.ckpt"), "{err}");
+    // the stage profile of the part that ran is printed like that of a completed run
+    let printed = String::from_utf8_lossy(&out.stdout);
+    let stages = printed.lines().find(|l| l.trim_start().starts_with("time by stage")).unwrap_or_default();
+    assert!(stages.contains("fluid projection") && stages.contains('%'), "{printed}");
     // the interrupted run's log is closed properly (not cut)
     let part = replay::read(dir.join("b.mcap")).unwrap();
     assert!(!part.truncated);
