@@ -197,9 +197,9 @@ const PLOT_WINDOW: (f64, f64) = (-10.0, 20.0);
 pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<Vec<String>> {
     use super::plots::{write_chart, Chart, Curve};
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let log_of = |r: &Row| runs.iter().find(|(p, _)| p.display().to_string() == r.run).map(|(_, l)| l);
     let names = run_labels(runs);
     let run_of = |r: &Row| runs.iter().position(|(p, _)| p.display().to_string() == r.run);
+    let log_of = |r: &Row| run_of(r).map(|i| &runs[i].1);
     let name_of = |r: &Row| run_of(r).map(|i| names[i].clone()).unwrap_or_else(|| r.case.clone());
     let several = |r: &Row| rows.iter().filter(|q| q.run == r.run).count() > 1;
     let label = |r: &Row| if several(r) { format!("{} #{}", name_of(r), r.passage.capsule) } else { name_of(r) };

@@ -153,16 +153,16 @@ fn peripheral(adj: &[Vec<usize>], s: usize) -> usize {
 
 /// Breadth-first search from `root`: its eccentricity and its last front.
 fn fronts(adj: &[Vec<usize>], root: usize) -> (usize, Vec<usize>) {
-    let mut dist = vec![usize::MAX; adj.len()];
-    dist[root] = 0;
+    let mut seen = vec![false; adj.len()];
+    seen[root] = true;
     let mut front = vec![root];
     let mut ecc = 0;
     loop {
         let mut next = Vec::new();
         for &v in &front {
             for &u in &adj[v] {
-                if dist[u] == usize::MAX {
-                    dist[u] = ecc + 1;
+                if !seen[u] {
+                    seen[u] = true;
                     next.push(u);
                 }
             }

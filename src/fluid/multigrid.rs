@@ -16,8 +16,9 @@
 //!   grid no longer halves exactly (3 cells across the duct for N = 3·2^k, 9 for N = 9·2^k;
 //!   a half grid also stops when its nz is odd).
 //! * Coarsest level: for the pressure (α = 0, fixed operator) a banded Cholesky factor computed
-//!   once, its unknowns numbered by reverse Cuthill–McKee ([`super::band`]); for the viscous problems conjugate gradients to 1e−12 relative
-//!   (with no-slip walls across the duct their coarsest operator is well conditioned, κ ≈ 6).
+//!   once, its unknowns numbered by reverse Cuthill–McKee ([`super::band`]); for the viscous
+//!   problems conjugate gradients to 1e−12 relative (with no-slip walls across the duct their
+//!   coarsest operator is well conditioned, κ ≈ 6).
 //!   Plain smoothing would stall on the long, thin coarsest grid of an arm.
 //! * Singular problems (pure Neumann/periodic pressure of the periodic duct): the mean is
 //!   removed from the coarsest right-hand side and from the final solution.
@@ -170,63 +171,66 @@ impl Multigrid {
         let lay = &l.layout;
         let (k0, k1) = lay.k_range();
         let natural: Vec<usize> = lay.unknown.iter().flat_map(|&c| (k0..k1).map(move |k| lay.base(c) + k)).collect();
-        let index_of = |slots: &[usize]| {
-            let mut index = vec![usize::MAX; lay.len()];
-            for (row, &s) in slots.iter().enumerate() {
-                index[s] = row;
-            }
-            index
-        };
+        let mut index = vec![usize::MAX; lay.len()];
+        for (row, &s) in natural.iter().enumerate() {
+            index[s] = row;
+        }
         let ih2 = 1.0 / (l.h * l.h);
-        // the operator's row of slot `slots[row]`: (column, coefficient) of every unknown
-        let stencil = |slots: &[usize], index: &[usize], row: usize| -> Vec<(usize, f64)> {
-            let s = slots[row];
-            let c = (s / lay.nzv - 1) as u32;
-            let k = s % lay.nzv;
-            let (nb, sc_in) = nb_bases(lay, c);
-            // probe the stencil: coefficient of each stored neighbour
-            let mut out = Vec::with_capacity(7);
-            let mut push = |idx: usize, w: f64| {
-                let j = index[idx];
-                if j != usize::MAX {
-                    out.push((j, -w * ih2));
+        // the operator's rows in the grid's numbering: (column, coefficient) of every unknown
+        let rows: Vec<Vec<(usize, f64)>> = natural
+            .iter()
+            .enumerate()
+            .map(|(row, &s)| {
+                let c = (s / lay.nzv - 1) as u32;
+                let k = s % lay.nzv;
+                let (nb, sc_in) = nb_bases(lay, c);
+                // probe the stencil: coefficient of each stored neighbour
+                let mut out = Vec::with_capacity(7);
+                let mut push = |idx: usize, w: f64| {
+                    let j = index[idx];
+                    if j != usize::MAX {
+                        out.push((j, -w * ih2));
+                    }
+                };
+                for d in 0..4 {
+                    if nb.base[d] != 0 {
+                        push(nb.base[d] + k, nb.w[d]);
+                    }
                 }
-            };
-            for d in 0..4 {
-                if nb.base[d] != 0 {
-                    push(nb.base[d] + k, nb.w[d]);
+                let base = lay.base(c);
+                let mut sc = 0.0;
+                if k > 0 {
+                    push(base + k - 1, 1.0);
+                } else {
+                    sc += lay.zselfc[0];
                 }
-            }
-            let base = lay.base(c);
-            let mut sc = 0.0;
-            if k > 0 {
-                push(base + k - 1, 1.0);
-            } else {
-                sc += lay.zselfc[0];
-            }
-            if k + 1 < lay.nzv {
-                push(base + k + 1, 1.0);
-            } else {
-                sc += lay.zselfc[1];
-            }
-            out.push((row, (6.0 - sc_in - sc) * ih2));
-            out
-        };
+                if k + 1 < lay.nzv {
+                    push(base + k + 1, 1.0);
+                } else {
+                    sc += lay.zselfc[1];
+                }
+                out.push((row, (6.0 - sc_in - sc) * ih2));
+                out
+            })
+            .collect();
         // renumber by reverse Cuthill–McKee: the band of the grid's own order grows with the
         // length of the outlet arm's rows, that of RCM with the cross-section only
-        let natural_index = index_of(&natural);
-        let adj: Vec<Vec<usize>> = (0..natural.len())
-            .map(|r| stencil(&natural, &natural_index, r).into_iter().map(|(j, _)| j).filter(|&j| j != r).collect())
-            .collect();
-        let slots: Vec<usize> = band::rcm_order(&adj).into_iter().map(|old| natural[old]).collect();
-        let index = index_of(&slots);
+        let adj: Vec<Vec<usize>> =
+            rows.iter().enumerate().map(|(r, row)| row.iter().map(|&(j, _)| j).filter(|&j| j != r).collect()).collect();
+        let order = band::rcm_order(&adj);
+        let mut pos = vec![0; order.len()];
+        for (new, &old) in order.iter().enumerate() {
+            pos[old] = new;
+        }
+        let slots: Vec<usize> = order.iter().map(|&old| natural[old]).collect();
         let singular = self.singular;
-        // a singular (pure Neumann) operator: pin the first unknown
-        let entries = |row: usize| -> Vec<(usize, f64)> {
-            if singular && row == 0 {
+        // row `new` of the renumbered operator; a singular (pure Neumann) one gets its first
+        // unknown pinned
+        let entries = |new: usize| -> Vec<(usize, f64)> {
+            if singular && new == 0 {
                 return vec![(0, 1.0)];
             }
-            stencil(&slots, &index, row).into_iter().filter(|&(j, _)| !(singular && j == 0)).collect()
+            rows[order[new]].iter().map(|&(j, v)| (pos[j], v)).filter(|&(j, _)| !(singular && j == 0)).collect()
         };
         if let Some(f) = BandCholesky::factor(slots.len(), &entries, DIRECT_MAX_ENTRIES) {
             self.direct = Some((f, slots));
