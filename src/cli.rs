@@ -185,6 +185,44 @@ enum Command {
         #[arg(long)]
         csv: Option<PathBuf>,
     },
+    /// Linear stability of a saved membrane (`analysis::modes`): the extreme eigenvalues of the
+    /// symmetric part of its stiffness K = −∂F/∂X, alone and with the RPY mobility of the
+    /// kernel's blobs: negative stiffness (spatial instability) and the explicit AB2 step limit.
+    Modes {
+        /// The case the checkpoint belongs to (its membrane operators are the ones analysed; use
+        /// --operator/--stencil/--force-area to analyse another operator on the same state).
+        case: PathBuf,
+        /// Checkpoint of a run of that case.
+        checkpoint: PathBuf,
+        /// Capsule index within the checkpoint.
+        #[arg(long, default_value_t = 0)]
+        capsule: usize,
+        /// Force parts to analyse.
+        #[arg(long, value_delimiter = ',', default_value = "elastic,bending,total", value_parser = ["elastic", "bending", "total"])]
+        parts: Vec<String>,
+        /// Bending operator to analyse instead of the case's.
+        #[arg(long, value_parser = ["fitted", "energy"])]
+        operator: Option<String>,
+        /// Curvature stencil of the fitted operator instead of the case's.
+        #[arg(long, value_parser = ["one-ring", "two-ring"])]
+        stencil: Option<String>,
+        /// Lowest modes to print.
+        #[arg(long, default_value_t = 4)]
+        count: usize,
+        /// Lanczos iterations.
+        #[arg(long, default_value_t = 300)]
+        steps: usize,
+        /// Skip the mobility (RPY) analysis (its dense 3N × 3N matrix: 0.5 GB at 2562 nodes).
+        #[arg(long)]
+        no_mobility: bool,
+        /// Also write the triangles (centroid offset, stretches, tensions, smallest angle) and
+        /// the nodes (position, reference position) as CSV files PREFIX.triangles.csv and
+        /// PREFIX.nodes.csv.
+        #[arg(long)]
+        dump: Option<PathBuf>,
+        #[command(flatten)]
+        over: Overrides,
+    },
     /// Print scalar series of an MCAP log as a table (no names: list the series).
     Series {
         mcap: PathBuf,
@@ -526,6 +564,106 @@ fn dispatch(cli: Cli) -> Result<()> {
             if let Some(csv) = csv {
                 std::fs::write(&csv, lines.join("\n") + "\n").with_context(|| csv.display().to_string())?;
                 out!("wrote {}", csv.display());
+            }
+            Ok(())
+        }
+        Command::Modes { case, checkpoint, capsule, parts, operator, stencil, count, steps, no_mobility, dump, over } => {
+            use capsule_view::analysis::modes;
+            use capsule_view::capsule::{BendingOperator, ForcePart};
+            use capsule_view::membrane::Stencil;
+            let mut case = load(&case, &over)?;
+            if let Some(c) = case.capsule.as_mut() {
+                if let Some(o) = &operator {
+                    c.bending_operator = if o == "energy" { BendingOperator::Energy } else { BendingOperator::Fitted };
+                }
+                if let Some(st) = &stencil {
+                    c.bending_stencil = if st == "one-ring" { Stencil::OneRing } else { Stencil::TwoRing };
+                }
+            }
+            let ck = capsule_view::checkpoint::Checkpoint::read(&checkpoint)?;
+            let mut sim = Simulation::resume(&case, ck.state)?;
+            let h = sim.fluid.geo.h;
+            let n_caps = sim.capsules.len();
+            let cap = sim.capsules.get_mut(capsule).ok_or_else(|| {
+                Error::case("--capsule", capsule, format!("an index below {n_caps} (capsules in the checkpoint)"))
+            })?;
+            let p = &cap.params;
+            out!(
+                "capsule {capsule}: {} nodes, Ca {}, Eb* {}, κ0 {}, operator {:?}, stencil {:?}, force area {}, grid h {h:.4} a, t = {:.4}",
+                cap.mesh.n_nodes(), p.ca, p.eb, p.kappa0, p.operator, p.stencil, p.force_area.name(), sim.fluid.time
+            );
+            {
+                let tri = cap.mesh.triangles().to_vec();
+                let x = cap.x.clone();
+                let cap_reference = cap.mesh.reference.clone();
+                let states = cap.refresh_triangles()?;
+                let centroid = x.iter().sum::<nalgebra::Vector3<f64>>() / x.len() as f64;
+                let (t, s) = states
+                    .iter()
+                    .enumerate()
+                    .min_by(|a, b| a.1.tau1.min(a.1.tau2).total_cmp(&b.1.tau1.min(b.1.tau2)))
+                    .ok_or_else(|| Error::Geometry("no triangles".into()))?;
+                let c = tri[t].iter().map(|&i| x[i]).sum::<nalgebra::Vector3<f64>>() / 3.0 - centroid;
+                let compressed = states.iter().filter(|s| s.tau1.min(s.tau2) < 0.0).count();
+                if let Some(prefix) = &dump {
+                    let mut t_csv = String::from("triangle,dx,dy,dz,l1,l2,tau1,tau2,min_angle_deg\n");
+                    for (k, (s, nodes)) in states.iter().zip(&tri).enumerate() {
+                        let p: Vec<_> = nodes.iter().map(|&i| x[i]).collect();
+                        let c = (p[0] + p[1] + p[2]) / 3.0 - centroid;
+                        let ang = (0..3)
+                            .map(|a| (p[(a + 1) % 3] - p[a]).angle(&(p[(a + 2) % 3] - p[a])).to_degrees())
+                            .fold(f64::INFINITY, f64::min);
+                        t_csv += &format!("{k},{},{},{},{},{},{},{},{ang}\n", c.x, c.y, c.z, s.l1, s.l2, s.tau1, s.tau2);
+                    }
+                    let mut n_csv = String::from("node,x,y,z,rx,ry,rz\n");
+                    for (i, (p, r)) in x.iter().zip(&cap_reference).enumerate() {
+                        n_csv += &format!("{i},{},{},{},{},{},{}\n", p.x, p.y, p.z, r.x, r.y, r.z);
+                    }
+                    std::fs::write(format!("{}.triangles.csv", prefix.display()), t_csv)?;
+                    std::fs::write(format!("{}.nodes.csv", prefix.display()), n_csv)?;
+                }
+                let jmin = states.iter().map(|s| s.l1 * s.l2).fold(f64::INFINITY, f64::min);
+                out!(
+                    "smallest principal tension {:.3} Gs at triangle {t} (λ1 {:.3}, λ2 {:.3}, J {:.3}; offset ({:+.2}, {:+.2}, {:+.2}) a); {compressed} of {} triangles have a negative one; smallest J {jmin:.3}",
+                    s.tau1.min(s.tau2), s.l1, s.l2, s.l1 * s.l2, c.x, c.y, c.z, states.len()
+                );
+            }
+            out!("| part | R (rings) | force evals | asymmetry | mode | eigenvalue | normal fraction | participation | roughness | peak node (offset from centroid, a) |");
+            out!("|---|---|---|---|---|---|---|---|---|---|");
+            for name in &parts {
+                let part = match name.as_str() {
+                    "elastic" => ForcePart::Elastic,
+                    "bending" => ForcePart::Bending,
+                    _ => ForcePart::Total,
+                };
+                let s = modes::analyse(cap, part, count, steps, (!no_mobility).then_some(h))?;
+                let row = |m: &modes::Mode| {
+                    format!(
+                        "{:.4e} | {:.3} | {:.3} | {:.3} | {} ({:+.2}, {:+.2}, {:+.2}) |",
+                        m.value,
+                        m.normal_fraction,
+                        m.participation,
+                        m.roughness,
+                        m.peak_node,
+                        m.peak_offset[0],
+                        m.peak_offset[1],
+                        m.peak_offset[2]
+                    )
+                };
+                let head = format!("| {name} | {} | {} | {:.1e} |", s.radius, s.evaluations, s.asymmetry);
+                for (k, m) in s.lowest.iter().enumerate() {
+                    out!("{head} K_s lowest {} | {}", k + 1, row(m));
+                }
+                out!("{head} K_s highest | {}", row(&s.highest));
+                if let Some((lo, hi)) = &s.rates {
+                    out!("{head} M K_s lowest (rate, U0/a) | {}", row(lo));
+                    out!("{head} M K_s highest (rate, U0/a) | {}", row(hi));
+                    out!(
+                        "{head} explicit AB2 limit 1/Λ | {:.3e} a/U0 (Euler 2/Λ = {:.3e}) | | | | |",
+                        1.0 / hi.value,
+                        2.0 / hi.value
+                    );
+                }
             }
             Ok(())
         }

@@ -5,4 +5,5 @@ pub mod passage;
 pub mod plots;
 pub mod replay;
 pub mod report;
+pub mod modes;
 pub mod steady;

@@ -94,6 +94,17 @@ pub enum BendingOperator {
     Energy,
 }
 
+/// Which part of the membrane force [`Capsule::forces_at`] evaluates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ForcePart {
+    /// In-plane elasticity (the surface law, with the capsule's force weighting).
+    Elastic,
+    /// Bending (the capsule's operator and stencil).
+    Bending,
+    /// Both.
+    Total,
+}
+
 /// Limits of the health checks.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limits {
@@ -343,6 +354,33 @@ impl Capsule {
             self.force_seconds[1] = start.elapsed().as_secs_f64() - elastic;
         }
         Ok(())
+    }
+
+    /// The membrane force of `part` at arbitrary positions `x` (the capsule's operators and
+    /// workspaces; its positions, forces and triangle states are left alone; no checks). For
+    /// the linear analysis of [`crate::analysis::modes`].
+    pub fn forces_at(&mut self, x: &[Vector3<f64>], part: ForcePart, out: &mut [Vector3<f64>]) -> Result<()> {
+        out.fill(Vector3::zeros());
+        if part != ForcePart::Bending {
+            let mut states = vec![TriangleState::default(); self.mesh.n_triangles()];
+            self.elastic.forces(&self.params.law, x, out, &mut states)?;
+        }
+        if part != ForcePart::Elastic && self.params.eb > 0.0 {
+            let mut bend = vec![Vector3::zeros(); x.len()];
+            match self.energy_bending.as_mut() {
+                Some(j) => j.forces(&self.mesh, x, &mut bend)?,
+                None => self.bending.forces(&self.mesh, x, &mut self.curv, &mut bend)?,
+            }
+            out.iter_mut().zip(&bend).for_each(|(f, b)| *f += b);
+        }
+        Ok(())
+    }
+
+    /// The per-triangle states (stretches, tensions) at the current positions, refreshed (the
+    /// elastic forces are recomputed into [`Capsule::force`]; no checks).
+    pub fn refresh_triangles(&mut self) -> Result<&[TriangleState]> {
+        self.elastic.forces(&self.params.law, &self.x, &mut self.force, &mut self.triangles)?;
+        Ok(&self.triangles)
     }
 
     /// Stage: add the force density `F/Ca` to the fluid's face forces.
