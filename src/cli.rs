@@ -123,7 +123,7 @@ enum Command {
         cells_per_diameter: Vec<i64>,
         #[arg(long, value_delimiter = ',', default_value = "3")]
         levels: Vec<i64>,
-        /// Δt multipliers (scale cfl, membrane_cfl and dt_max).
+        /// Δt multipliers (scale cfl, spectral_cfl, membrane_cfl and dt_max).
         #[arg(long, value_delimiter = ',', default_value = "1")]
         dt: Vec<f64>,
         /// Runs per point (the wall time is their median).
@@ -381,7 +381,24 @@ fn dispatch(cli: Cli) -> Result<()> {
                 } else {
                     "none".into()
                 };
-                out!("  membrane dt limits    elastic {:.3e}, bending {bend} a/U0 (at rest shape)", ce * cap.ca * he);
+                let heuristic = format!("elastic {:.3e}, bending {bend} a/U0", ce * cap.ca * he);
+                match c.numerics.membrane_limit {
+                    capsule_view::case::MembraneLimit::Heuristic => {
+                        out!("  membrane dt limits    heuristic: {heuristic} (at rest shape)")
+                    }
+                    capsule_view::case::MembraneLimit::Spectral => {
+                        let mut m = capsule_view::membrane::Mesh::sphere(cap.mesh_level, 1.0)?;
+                        m.set_reference_to_current();
+                        let mut caps = capsule_view::capsule::Capsule::unattached(0, cap.params()?, m)?;
+                        let rate = caps.estimate_rate(r.h)?;
+                        out!(
+                            "  membrane dt limit     spectral: Λ = {rate:.3e} U0/a at the rest shape → Δt ≤ {} · 1/Λ = {:.3e} a/U0, re-estimated every {} a/U0 as the membrane loads (heuristic, not applied: {heuristic})",
+                            c.numerics.spectral_cfl,
+                            caps.dt_spectral(c.numerics.spectral_cfl),
+                            c.numerics.spectral_interval
+                        );
+                    }
+                }
             }
             out!(
                 "  stop                  t_end = {} a/U0, max_steps = {}, steady_tol = {:?}",
@@ -567,7 +584,19 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Modes { case, checkpoint, capsule, parts, operator, stencil, count, steps, no_mobility, dump, over } => {
+        Command::Modes {
+            case,
+            checkpoint,
+            capsule,
+            parts,
+            operator,
+            stencil,
+            count,
+            steps,
+            no_mobility,
+            dump,
+            over,
+        } => {
             use capsule_view::analysis::modes;
             use capsule_view::capsule::{BendingOperator, ForcePart};
             use capsule_view::membrane::Stencil;
@@ -613,7 +642,8 @@ fn dispatch(cli: Cli) -> Result<()> {
                         let ang = (0..3)
                             .map(|a| (p[(a + 1) % 3] - p[a]).angle(&(p[(a + 2) % 3] - p[a])).to_degrees())
                             .fold(f64::INFINITY, f64::min);
-                        t_csv += &format!("{k},{},{},{},{},{},{},{},{ang}\n", c.x, c.y, c.z, s.l1, s.l2, s.tau1, s.tau2);
+                        t_csv +=
+                            &format!("{k},{},{},{},{},{},{},{},{ang}\n", c.x, c.y, c.z, s.l1, s.l2, s.tau1, s.tau2);
                     }
                     let mut n_csv = String::from("node,x,y,z,rx,ry,rz\n");
                     for (i, (p, r)) in x.iter().zip(&cap_reference).enumerate() {
@@ -655,6 +685,16 @@ fn dispatch(cli: Cli) -> Result<()> {
                     out!("{head} K_s lowest {} | {}", k + 1, row(m));
                 }
                 out!("{head} K_s highest | {}", row(&s.highest));
+                if let (Some((_, hi)), ForcePart::Total) = (&s.rates, part) {
+                    // the solver's own estimate (power iteration, cold start) against Lanczos
+                    let power = cap.estimate_rate(h)?;
+                    out!(
+                        "{head} solver's estimate Λ (power iteration, {} iterations) | {power:.4e} ({:+.1} % of Lanczos {:.4e}) | | | | |",
+                        capsule_view::capsule::spectrum::COLD_ITERATIONS,
+                        100.0 * (power / hi.value - 1.0),
+                        hi.value
+                    );
+                }
                 if let Some((lo, hi)) = &s.rates {
                     out!("{head} M K_s lowest (rate, U0/a) | {}", row(lo));
                     out!("{head} M K_s highest (rate, U0/a) | {}", row(hi));

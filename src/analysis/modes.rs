@@ -17,7 +17,8 @@
 //!   gradient of an energy (the consistent elastic law, the energy bending operator), `K = K_s`
 //!   is the Hessian and this is exact.
 //! * With the mobility of regularised Stokeslets (Rotne–Prager–Yamakawa tensor, radius
-//!   `R_h = r_h Δ`, `r_h` = 1.255 for the 4-point kernel; free space, no walls), scaled by the
+//!   `R_h = r_h Δ`, `r_h` = 1.255 for the 4-point kernel; free space, no walls; applied
+//!   matrix-free by [`spectrum::rpy_apply`]), scaled by the
 //!   spreading factor `1/Ca` of the momentum equation `Re_a ∂u/∂t = −∇p + Δu + f/Ca`: the
 //!   extreme eigenvalues of `M K_s` (Lanczos in the M inner product, in which `K_s M` is
 //!   self-adjoint). Its largest eigenvalue Λ bounds the explicit node update: Adams–Bashforth 2
@@ -31,14 +32,12 @@
 //! alternates between neighbours: mesh-scale) and the node of largest amplitude with its
 //! offset from the node centroid.
 
+use crate::capsule::spectrum::{self, KERNEL_RADIUS};
 use crate::capsule::{Capsule, ForcePart};
 use crate::error::{Error, Result};
 use crate::membrane::geometry;
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Vector3};
 use std::collections::VecDeque;
-
-/// Hydrodynamic radius of the 4-point kernel's blob, in grid spacings.
-pub const KERNEL_RADIUS: f64 = 1.255;
 
 /// Sparse stiffness `K = −∂F/∂X` in triplets (row, col, value) of the 3N degrees of freedom
 /// (node-major: 3i + component).
@@ -217,33 +216,20 @@ fn owners(cap: &Capsule, group: &[usize], radius: usize) -> Vec<Option<usize>> {
     own
 }
 
-/// Orthonormal basis of the six rigid motions of positions `x` (3 translations, 3 rotations
-/// about the node centroid), node-major.
-fn rigid_basis(x: &[Vector3<f64>]) -> Vec<Vec<f64>> {
-    let c = geometry::node_mean(x);
-    let mut basis: Vec<Vec<f64>> = Vec::new();
-    for axis in 0..6 {
-        let mut v: Vec<f64> = x
-            .iter()
-            .flat_map(|p| {
-                let mut e = Vector3::zeros();
-                e[axis % 3] = 1.0;
-                let u = if axis < 3 { e } else { e.cross(&(p - c)) };
-                [u.x, u.y, u.z]
-            })
-            .collect();
-        for b in &basis {
-            let d: f64 = v.iter().zip(b).map(|(a, b)| a * b).sum();
-            v.iter_mut().zip(b).for_each(|(a, b)| *a -= d * b);
-        }
-        let nv = v.iter().map(|a| a * a).sum::<f64>().sqrt();
-        v.iter_mut().for_each(|a| *a /= nv);
-        basis.push(v);
-    }
-    basis
+fn flat(v: &[Vector3<f64>]) -> Vec<f64> {
+    v.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
 }
 
-/// Remove the rigid components of `v` (Euclidean projection).
+fn unflat(v: &[f64]) -> Vec<Vector3<f64>> {
+    v.chunks_exact(3).map(|c| Vector3::new(c[0], c[1], c[2])).collect()
+}
+
+/// The rigid-motion basis of [`spectrum::rigid_basis`], flattened.
+fn rigid_flat(x: &[Vector3<f64>]) -> Vec<Vec<f64>> {
+    spectrum::rigid_basis(x).iter().map(|b| flat(b)).collect()
+}
+
+/// Remove the rigid components of `v` (Euclidean projection on the orthonormal basis).
 fn project_rigid(basis: &[Vec<f64>], v: &mut [f64]) {
     for b in basis {
         let d: f64 = v.iter().zip(b).map(|(a, b)| a * b).sum();
@@ -269,7 +255,7 @@ fn lanczos(
     n: usize,
     steps: usize,
     apply: &mut dyn FnMut(&[f64], &mut [f64]),
-    weight: Option<&DMatrix<f64>>,
+    weight: Option<&dyn Fn(&[f64]) -> Vec<f64>>,
     start: &dyn Fn(&mut [f64]),
 ) -> Vec<(f64, Vec<f64>)> {
     let dot = |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(x, y)| x * y).sum() };
@@ -278,7 +264,7 @@ fn lanczos(
     let weigh = |v: &[f64]| -> Vec<f64> {
         match weight {
             None => v.to_vec(),
-            Some(w) => (w * nalgebra::DVector::from_column_slice(v)).as_slice().to_vec(),
+            Some(w) => w(v),
         }
     };
     let m = steps.min(n);
@@ -369,37 +355,6 @@ fn describe(cap: &Capsule, value: f64, v: &[f64]) -> Result<Mode> {
     })
 }
 
-/// RPY mobility of the capsule's nodes (3N × 3N), radius `rh`, divided by `ca`.
-pub fn rpy_mobility(x: &[Vector3<f64>], rh: f64, ca: f64) -> DMatrix<f64> {
-    let n = x.len();
-    let mut m = DMatrix::zeros(3 * n, 3 * n);
-    let c0 = 1.0 / (6.0 * std::f64::consts::PI * rh * ca);
-    for i in 0..n {
-        for j in 0..n {
-            let block: Matrix3<f64> = if i == j {
-                Matrix3::identity() * c0
-            } else {
-                let r = x[i] - x[j];
-                let d = r.norm();
-                let rr = r * r.transpose() / (d * d);
-                if d >= 2.0 * rh {
-                    let s = rh / d;
-                    (Matrix3::identity() * (1.0 + 2.0 * s * s / 3.0) + rr * (1.0 - 2.0 * s * s)) * (c0 * 0.75 * s)
-                } else {
-                    let s = d / rh;
-                    (Matrix3::identity() * (1.0 - 9.0 * s / 32.0) + rr * (3.0 * s / 32.0)) * c0
-                }
-            };
-            for a in 0..3 {
-                for b in 0..3 {
-                    m[(3 * i + a, 3 * j + b)] = block[(a, b)];
-                }
-            }
-        }
-    }
-    m
-}
-
 /// The spectrum of one force part at one state.
 #[derive(Clone, Debug)]
 pub struct Spectrum {
@@ -414,13 +369,19 @@ pub struct Spectrum {
 }
 
 /// Analyse `part` of capsule `cap`: K, the extremes of K_s and, with `grid_h`, of M K_s.
-pub fn analyse(cap: &mut Capsule, part: ForcePart, count: usize, steps: usize, grid_h: Option<f64>) -> Result<Spectrum> {
+pub fn analyse(
+    cap: &mut Capsule,
+    part: ForcePart,
+    count: usize,
+    steps: usize,
+    grid_h: Option<f64>,
+) -> Result<Spectrum> {
     let k = stiffness(cap, part)?;
     let n = k.n;
     // P K_s P with P the projector off the rigid motions: a rigid rotation of a loaded
     // membrane rotates its load, which the fluid's traction follows; it is neutral in the
     // coupled problem, but K alone gives it the spurious stiffness −F·x/|x|² of the load
-    let rigid = rigid_basis(&cap.x);
+    let rigid = rigid_flat(&cap.x);
     let mut pv = vec![0.0; n];
     let mut apply = |v: &[f64], y: &mut [f64]| {
         pv.copy_from_slice(v);
@@ -429,29 +390,30 @@ pub fn analyse(cap: &mut Capsule, part: ForcePart, count: usize, steps: usize, g
         project_rigid(&rigid, y);
     };
     let ritz = lanczos(n, steps, &mut apply, None, &|v| project_rigid(&rigid, v));
-    let lowest =
-        ritz.iter().take(count).map(|(val, v)| describe(cap, *val, v)).collect::<Result<Vec<_>>>()?;
+    let lowest = ritz.iter().take(count).map(|(val, v)| describe(cap, *val, v)).collect::<Result<Vec<_>>>()?;
     let (hv, hvec) = ritz.last().ok_or_else(|| Error::Geometry("empty spectrum".into()))?;
     let highest = describe(cap, *hv, hvec)?;
     let rates = match grid_h {
         None => None,
         Some(h) => {
-            let m = rpy_mobility(&cap.x, KERNEL_RADIUS * h, cap.params.ca);
+            let x = cap.x.clone();
+            let (rh, ca) = (KERNEL_RADIUS * h, cap.params.ca);
+            let m = |v: &[f64]| -> Vec<f64> {
+                let mut out = vec![Vector3::zeros(); v.len() / 3];
+                spectrum::rpy_apply(&x, rh, ca, &unflat(v), &mut out);
+                flat(&out)
+            };
             // K_s M is self-adjoint in the M inner product
             let mut tmp = vec![0.0; n];
             let mut apply_m = |v: &[f64], y: &mut [f64]| {
-                let mv = &m * nalgebra::DVector::from_column_slice(v);
-                tmp.copy_from_slice(mv.as_slice());
+                tmp.copy_from_slice(&m(v));
                 project_rigid(&rigid, &mut tmp);
                 k.sym_mul(&tmp, y);
                 project_rigid(&rigid, y);
             };
             let r = lanczos(n, steps, &mut apply_m, Some(&m), &|v| project_rigid(&rigid, v));
             // the eigenvectors of M K_s are M times those of K_s M
-            let mode = |(val, v): &(f64, Vec<f64>)| {
-                let mv = &m * nalgebra::DVector::from_column_slice(v);
-                describe(cap, *val, mv.as_slice())
-            };
+            let mode = |(val, v): &(f64, Vec<f64>)| describe(cap, *val, &m(v));
             match (r.first(), r.last()) {
                 (Some(a), Some(b)) => Some((mode(a)?, mode(b)?)),
                 _ => None,
@@ -468,7 +430,8 @@ mod tests {
     use crate::membrane::{ForceArea, MembraneLaw, Stencil};
 
     fn capsule(level: usize, eb: f64) -> (Capsule, crate::fluid::Fluid) {
-        let cfg = crate::fluid::FluidConfig { re_a: 1.0, visc_tol: 1e-8, div_tol: 1e-8, max_cycles: 50, flux_target: None };
+        let cfg =
+            crate::fluid::FluidConfig { re_a: 1.0, visc_tol: 1e-8, div_tol: 1e-8, max_cycles: 50, flux_target: None };
         let fluid = crate::fluid::Fluid::new(crate::scene::duct_geometry(12, 4.0), cfg, None).expect("fluid");
         let params = CapsuleParams {
             ca: 0.1,

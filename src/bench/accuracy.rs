@@ -10,7 +10,7 @@
 //! ([`observed_order`]) — whether they are in the asymptotic range, i.e. whether the finest
 //! point can stand for the converged value.
 //!
-//! The Δt multiplier m scales every Δt limit (`numerics.cfl`, `numerics.membrane_cfl`,
+//! The Δt multiplier m scales every Δt limit (`numerics.cfl`, `numerics.spectral_cfl`, `numerics.membrane_cfl`,
 //! `numerics.dt_max`), as in [`super::stress`]. The Pareto front: points that no other point
 //! beats in both wall time and error.
 
@@ -106,6 +106,7 @@ fn variant(base: &toml::Table, p: &Point) -> toml::Table {
     };
     let defaults = crate::case::Numerics::default();
     let (cfl, dt_max) = (num("cfl", defaults.cfl), num("dt_max", defaults.dt_max));
+    let spectral = num("spectral_cfl", defaults.spectral_cfl);
     let mcfl: Vec<f64> = d
         .get("numerics")
         .and_then(|n| n.get("membrane_cfl"))
@@ -117,6 +118,7 @@ fn variant(base: &toml::Table, p: &Point) -> toml::Table {
     batch::set(&mut d, "numerics.cfl", cfl * m);
     batch::set(&mut d, "numerics.dt_max", dt_max * m);
     batch::set(&mut d, "numerics.membrane_cfl", toml::Value::Array(mcfl.iter().map(|c| (c * m).into()).collect()));
+    batch::set(&mut d, "numerics.spectral_cfl", spectral * m);
     d
 }
 

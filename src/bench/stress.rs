@@ -13,7 +13,7 @@
 //! last recorded step is N − 1); the triangle checks (degenerate, folded) run when the forces
 //! of the next step are computed from the positions of step N, and report N (recorded).
 //!
-//! The Δt multiplier m scales every Δt limit: `numerics.cfl` 0.4 m, `numerics.membrane_cfl`
+//! The Δt multiplier m scales every Δt limit: `numerics.spectral_cfl` 0.5 m, `numerics.cfl` 0.4 m, `numerics.membrane_cfl`
 //! [m, m], `numerics.dt_max` 0.1 m.
 
 use super::batch::{self, RunRecord};
@@ -81,6 +81,7 @@ fn variant(p: &Point, t_end: Option<f64>) -> Result<toml::Table> {
     batch::set(&mut d, "numerics.cfl", 0.4 * m);
     batch::set(&mut d, "numerics.dt_max", 0.1 * m);
     batch::set(&mut d, "numerics.membrane_cfl", toml::Value::Array(vec![m.into(), m.into()]));
+    batch::set(&mut d, "numerics.spectral_cfl", crate::case::Numerics::default().spectral_cfl * m);
     match p.kind {
         "off-axis" => {
             // centred 0.2 a towards the inner corner edge and 0.2 a towards the top wall: its

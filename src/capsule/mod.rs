@@ -16,7 +16,13 @@
 //! ```
 //!
 //! # Explicit membrane time-step limits
-//! A membrane mode of wavelength h relaxes through the viscous fluid at the rate
+//! By default Δt is bounded by the spectral limit of [`spectrum`]: a fraction of `1/Λ`, Λ the
+//! largest rate of the linearised membrane with the kernel's blob mobility, estimated at run
+//! time. The heuristic below (`numerics.membrane_limit = "heuristic"`) is still computed and
+//! logged; measured against the spectrum it is 5–10× too small at 32 cells per diameter and
+//! level 4 and too large at 16 and level 4 with the one-ring fit (docs/stability.md §3).
+//!
+//! Heuristic: a membrane mode of wavelength h relaxes through the viscous fluid at the rate
 //! `Gs/(μ h)` (elastic) and `Eb/(μ h³)` (bending). Modes shorter than the grid spacing Δ are not
 //! resolved by the kernel (their spread forces cancel over its 4Δ support, and the interpolated
 //! velocity cannot vary on that scale), so the shortest mode that moves has
@@ -51,6 +57,8 @@
 //! equivalent ellipsoid has semi-axes `sqrt(5 μ_i / V)` for the eigenvalues μ_i of M. The Taylor
 //! deformation in the shear plane (y–z, flow along y, gradient along z) is `D = (L − B)/(L + B)`
 //! from the 2 × 2 (y, z) block of M.
+
+pub mod spectrum;
 
 use crate::coupling::Stencils;
 use crate::error::{Error, Result};
@@ -180,6 +188,11 @@ pub struct Capsule {
     /// Wall time of the last force evaluation: [elastic (with the triangle checks), bending], s.
     pub force_seconds: [f64; 2],
     grad: Vec<Vector3<f64>>,
+    /// Largest rate Λ of the linearised membrane at the last estimate ([`spectrum`]; 0 before
+    /// any), U0/a.
+    pub spectral_rate: f64,
+    /// The power iteration's vector of the last estimate (its warm start).
+    spectral_vector: Vec<Vector3<f64>>,
 }
 
 /// What a checkpoint keeps of a capsule: the node positions, the reference (stress-free) state,
@@ -199,6 +212,9 @@ pub struct CapsuleState {
     pub dt_old: Option<f64>,
     pub volume0: f64,
     pub corrected: f64,
+    /// The spectral step limit's last rate and power-iteration vector (empty before any).
+    pub spectral_rate: f64,
+    pub spectral_vector: Vec<[f64; 3]>,
 }
 
 fn to_arrays(v: &[Vector3<f64>]) -> Vec<[f64; 3]> {
@@ -225,6 +241,15 @@ impl Capsule {
     /// A capsule on `mesh` (reference state = the mesh's reference positions, current = its
     /// positions).
     pub fn from_mesh(id: usize, params: CapsuleParams, mesh: Mesh, fluid: &Fluid) -> Result<Capsule> {
+        let mut c = Capsule::unattached(id, params, mesh)?;
+        c.near_wall = c.stencils.update(fluid, &c.x)?;
+        Ok(c)
+    }
+
+    /// A capsule on `mesh` not yet coupled to a grid (its stencils are empty until a
+    /// [`Capsule::from_mesh`] or [`Capsule::transplant`]): for the membrane alone (forces,
+    /// spectra, `check`).
+    pub fn unattached(id: usize, params: CapsuleParams, mesh: Mesh) -> Result<Capsule> {
         if !(params.ca.is_finite() && params.ca > 0.0) {
             return Err(Error::case("capsule.ca", params.ca, "a finite value > 0"));
         }
@@ -236,7 +261,7 @@ impl Capsule {
         let n = mesh.n_nodes();
         let x = mesh.positions.clone();
         let volume0 = geometry::volume(&mesh, &x)?;
-        let mut c = Capsule {
+        let c = Capsule {
             id,
             params,
             x,
@@ -258,9 +283,10 @@ impl Capsule {
             corrected: 0.0,
             force_seconds: [0.0; 2],
             grad: Vec::new(),
+            spectral_rate: 0.0,
+            spectral_vector: Vec::new(),
             mesh,
         };
-        c.near_wall = c.stencils.update(fluid, &c.x)?;
         Ok(c)
     }
 
@@ -277,6 +303,8 @@ impl Capsule {
             dt_old: self.dt_old,
             volume0: self.volume0,
             corrected: self.corrected,
+            spectral_rate: self.spectral_rate,
+            spectral_vector: to_arrays(&self.spectral_vector),
         }
     }
 
@@ -312,6 +340,8 @@ impl Capsule {
         c.dt_old = s.dt_old;
         c.volume0 = s.volume0;
         c.corrected = s.corrected;
+        c.spectral_rate = s.spectral_rate;
+        c.spectral_vector = to_vectors(&s.spectral_vector);
         c.near_wall = c.stencils.update(fluid, &c.x)?;
         Ok(c)
     }

@@ -170,6 +170,17 @@ pub enum Initial {
     Developed,
 }
 
+/// Which explicit membrane limit bounds Δt (`numerics.membrane_limit`).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum MembraneLimit {
+    /// `spectral_cfl / Λ` from the linearised membrane ([`crate::capsule::spectrum`]).
+    #[default]
+    Spectral,
+    /// `c_el Ca h_eff` and `c_b Ca h_eff³/Eb*` (`membrane_cfl`).
+    Heuristic,
+}
+
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Numerics {
@@ -187,6 +198,15 @@ pub struct Numerics {
     /// Explicit membrane limits [c_el, c_b]: Δt ≤ c_el·Ca·h_eff and Δt ≤ c_b·Ca·h_eff³/Eb*
     /// (h_eff = max(shortest membrane edge, grid spacing)).
     pub membrane_cfl: [f64; 2],
+    /// Which explicit membrane limit bounds Δt: "spectral" (default: `spectral_cfl / Λ`, Λ the
+    /// largest rate of the linearised membrane with the kernel's blob mobility, re-estimated
+    /// every `spectral_interval`; [`crate::capsule::spectrum`]) or "heuristic" (the
+    /// `membrane_cfl` formulas).
+    pub membrane_limit: MembraneLimit,
+    /// Fraction of the explicit AB2 limit 1/Λ that Δt may take (spectral limit).
+    pub spectral_cfl: f64,
+    /// Simulated time between two estimates of Λ (a/U0).
+    pub spectral_interval: f64,
     /// Node speed (U0) above which a capsule run is declared unstable.
     pub max_node_speed: f64,
     /// Relative volume drift |V − V0|/V0 above which a capsule run is declared unstable.
@@ -214,6 +234,11 @@ impl Default for Numerics {
             max_cycles: 50,
             initial: Initial::Developed,
             membrane_cfl: [1.0, 1.0],
+            membrane_limit: MembraneLimit::Spectral,
+            // half the AB2 edge: the estimate is checked against measured edges within 20 %
+            // (docs/stability.md §3), and the rate grows between estimates as stress builds
+            spectral_cfl: 0.5,
+            spectral_interval: 1.0,
             max_node_speed: 20.0,
             max_volume_drift: 0.05,
             max_fold_angle: 120.0,
@@ -615,6 +640,22 @@ impl Case {
         let [ce, cb] = n.membrane_cfl;
         range("numerics.membrane_cfl[0]", ce, 0.0, false, 10.0, "0 < c_el ≤ 10")?;
         range("numerics.membrane_cfl[1]", cb, 0.0, false, 10.0, "0 < c_b ≤ 10")?;
+        range(
+            "numerics.spectral_cfl",
+            n.spectral_cfl,
+            0.0,
+            false,
+            2.0,
+            "0 < spectral_cfl ≤ 2 (fraction of the AB2 edge 1/Λ)",
+        )?;
+        range(
+            "numerics.spectral_interval",
+            n.spectral_interval,
+            0.0,
+            false,
+            100.0,
+            "0 < spectral_interval ≤ 100 (a/U0)",
+        )?;
         range("numerics.max_node_speed", n.max_node_speed, 0.0, false, 1e6, "0 < max_node_speed ≤ 1e6 (U0)")?;
         range("numerics.max_volume_drift", n.max_volume_drift, 0.0, false, 1.0, "0 < max_volume_drift ≤ 1")?;
         range("numerics.max_fold_angle", n.max_fold_angle, 30.0, true, 179.0, "30 ≤ max_fold_angle ≤ 179 (degrees)")?;

@@ -33,7 +33,7 @@ use std::path::Path;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 24] = b"capsule-view checkpoint\n";
 /// Version of the file layout and of [`Checkpoint`]; bumped on any change of either.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const HEADER: usize = MAGIC.len() + 4 + 8 + 4;
 
 /// One saved run.

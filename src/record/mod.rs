@@ -44,7 +44,7 @@ pub trait Observer {
         _step: u64,
         _t: f64,
         _s: &[CapsuleScalars],
-        _membrane: [f64; 4],
+        _membrane: [f64; 5],
         _pairs: &[(usize, f64)],
     ) -> Result<()> {
         Ok(())
@@ -194,7 +194,7 @@ impl Observer for Recorders {
         step: u64,
         t: f64,
         s: &[CapsuleScalars],
-        membrane: [f64; 4],
+        membrane: [f64; 5],
         pairs: &[(usize, f64)],
     ) -> Result<()> {
         if let Some(m) = self.mcap.as_mut() {

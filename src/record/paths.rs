@@ -34,7 +34,7 @@ pub const FLUID_SERIES: [(&str, &str, &str); 13] = [
     ("fluid/rate_of_change", "U0^2/a", "max |u^(n+1) - u^n| / dt"),
     ("fluid/drive_gradient", "mu U0/a^2", "driving pressure gradient -dp/dy (periodic duct)"),
     ("solver/dt", "a/U0", "time step"),
-    ("solver/dt_limit", "1", "limit that set dt: 0 CFL, 1 dt_max, 2 growth, 3 output landing, 4 elastic, 5 bending"),
+    ("solver/dt_limit", "1", "limit that set dt: 0 CFL, 1 dt_max, 2 growth, 3 output landing, 4 heuristic elastic, 5 heuristic bending, 6 spectral membrane"),
     ("solver/pressure_cycles", "1", "multigrid V-cycles of the pressure solve"),
     ("solver/pressure_residual", "U0/a", "final max residual of the pressure solve (= max |div u|)"),
     ("solver/viscous_cycles", "1", "V-cycles of the three viscous solves, summed"),
@@ -61,12 +61,21 @@ pub fn fluid_values(s: &FluidScalars) -> [f64; 13] {
 }
 
 /// Membrane time-step series, logged when the case has capsules: (name, unit, meaning).
-pub const MEMBRANE_SOLVER_SERIES: [(&str, &str, &str); 4] = [
-    ("solver/dt_elastic", "a/U0", "explicit elastic limit c_el Ca h_min (smallest over capsules)"),
+pub const MEMBRANE_SOLVER_SERIES: [(&str, &str, &str); 5] = [
+    (
+        "solver/dt_elastic",
+        "a/U0",
+        "heuristic elastic limit c_el Ca h_min (smallest over capsules; bounds dt in heuristic mode)",
+    ),
     (
         "solver/dt_bending",
         "a/U0",
-        "explicit bending limit c_b Ca h_min^3 / Eb* (smallest over capsules; 0 = no bending)",
+        "heuristic bending limit c_b Ca h_min^3 / Eb* (smallest over capsules; 0 = no bending; bounds dt in heuristic mode)",
+    ),
+    (
+        "solver/dt_spectral",
+        "a/U0",
+        "spectral membrane limit spectral_cfl / Lambda of the linearised membrane (smallest over capsules; 0 = heuristic mode)",
     ),
     ("solver/near_wall_nodes", "1", "nodes whose kernel crosses a wall (all capsules)"),
     ("solver/capsules", "1", "capsules in the domain"),

@@ -183,7 +183,10 @@ fn fluid_panels(capsules: bool) -> Vec<rerun::blueprint::ContainerLike> {
         ts("Driving gradient (duct)", s(&["fluid/drive_gradient"])),
     ];
     if capsules {
-        p.push(ts("Δt and membrane limits [a/U0]", s(&["solver/dt", "solver/dt_elastic", "solver/dt_bending"])));
+        p.push(ts(
+            "Δt and membrane limits [a/U0]",
+            s(&["solver/dt", "solver/dt_spectral", "solver/dt_elastic", "solver/dt_bending"]),
+        ));
         p.push(ts("Near-wall nodes, capsules in the domain", s(&["solver/near_wall_nodes", "solver/capsules"])));
     } else {
         p.push(ts("Δt [a/U0]", s(&["solver/dt"])));
@@ -578,7 +581,7 @@ impl RerunSink {
         step: u64,
         t: f64,
         s: &[crate::capsule::CapsuleScalars],
-        membrane: [f64; 4],
+        membrane: [f64; 5],
         pairs: &[(usize, f64)],
     ) -> Result<()> {
         if self.capsules_seen.is_empty() && !s.is_empty() {

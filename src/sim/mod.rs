@@ -1,7 +1,7 @@
 //! The time loop and nothing else: clock, Δt policy, stepping, observers, stop rules.
 //!
 //! Each step: choose Δt (advective CFL `Δt = cfl·h / max_cells(|u| + |v| + |w|)`, `dt_max`,
-//! the explicit membrane limits of [`crate::capsule`], growth ≤ 20 % per step for the variable
+//! the explicit membrane limit (spectral or heuristic, below), growth ≤ 20 % per step for the variable
 //! BDF2, shortened to land exactly on the next slice time and on `t_end`) → [`Simulation::step`]
 //! → check stability → hand scalars, meshes and slices to the observers when due → test the
 //! stop rules (end time, step budget, steady state).
@@ -35,11 +35,13 @@
 //! periodic duct run instead ([`prerelax`]).
 //!
 //! Forces are explicit (evaluated at X^n and held over the step), so the membrane limits bound
-//! Δt. The σ2 reported with an output step is that of step 2 (positions X^n), the shape that of
+//! Δt: by default the spectral one, `spectral_cfl/Λ` with Λ the largest rate of the linearised
+//! membrane, re-estimated every `numerics.spectral_interval` ([`crate::capsule::spectrum`]); with
+//! `numerics.membrane_limit = "heuristic"` the formulas of [`crate::capsule`]. The σ2 reported with an output step is that of step 2 (positions X^n), the shape that of
 //! X^{n+1}.
 
 use crate::capsule::{Capsule, CapsuleParams, CapsuleScalars, Limits};
-use crate::case::{Case, GeometryKind, Initial, ReleaseSpec};
+use crate::case::{Case, GeometryKind, Initial, MembraneLimit, ReleaseSpec};
 use crate::diagnostics::{self, MidPlane};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Status;
@@ -130,6 +132,8 @@ pub struct Profile {
     pub fluid_other: f64,
     /// Node advance and stencil rebuild.
     pub nodes: f64,
+    /// Estimates of the spectral membrane limit.
+    pub spectrum: f64,
     /// Capsule health checks, releases and removals, the stability check.
     pub checks: f64,
     /// Diagnostics, slices, meshes and the sinks (on this thread; Rerun's encoder threads run
@@ -139,7 +143,7 @@ pub struct Profile {
 
 impl Profile {
     /// (stage, seconds), in step order.
-    pub fn rows(&self) -> [(&'static str, f64); 11] {
+    pub fn rows(&self) -> [(&'static str, f64); 12] {
         [
             ("interpolation", self.interpolation),
             ("membrane elastic", self.elastic),
@@ -150,6 +154,7 @@ impl Profile {
             ("fluid projection", self.projection),
             ("fluid other", self.fluid_other),
             ("node advance", self.nodes),
+            ("membrane spectrum", self.spectrum),
             ("checks", self.checks),
             ("recording", self.recording),
         ]
@@ -172,6 +177,7 @@ impl Profile {
             projection: d(self.projection, earlier.projection),
             fluid_other: d(self.fluid_other, earlier.fluid_other),
             nodes: d(self.nodes, earlier.nodes),
+            spectrum: d(self.spectrum, earlier.spectrum),
             checks: d(self.checks, earlier.checks),
             recording: d(self.recording, earlier.recording),
         }
@@ -197,6 +203,8 @@ pub enum DtLimit {
     Output,
     Elastic,
     Bending,
+    /// The spectral membrane limit ([`crate::capsule::spectrum`]).
+    Membrane,
 }
 
 impl DtLimit {
@@ -209,6 +217,7 @@ impl DtLimit {
             DtLimit::Output => 3.0,
             DtLimit::Elastic => 4.0,
             DtLimit::Bending => 5.0,
+            DtLimit::Membrane => 6.0,
         }
     }
 }
@@ -224,8 +233,14 @@ pub struct Simulation {
     dt_limit_prev: DtLimit,
     dt_prev: Option<f64>,
     pub capsules: Vec<Capsule>,
-    /// Last membrane limits (Δt_elastic, Δt_bending), ∞ without capsules.
+    /// Last heuristic membrane limits (Δt_elastic, Δt_bending), ∞ without capsules (they bound
+    /// Δt only with `numerics.membrane_limit = "heuristic"`).
     pub dt_membrane: (f64, f64),
+    /// Last spectral membrane limit `spectral_cfl/Λ` (smallest over capsules; ∞ without
+    /// capsules or in heuristic mode).
+    pub dt_spectral: f64,
+    /// Simulated time at which the rates Λ are re-estimated next.
+    next_spectrum: f64,
     limits: Limits,
     /// Largest number of near-wall nodes seen in one step.
     pub max_near_wall: usize,
@@ -264,6 +279,7 @@ pub struct SimState {
     pub dt_limit: DtLimit,
     pub dt_prev: Option<f64>,
     pub max_near_wall: usize,
+    pub next_spectrum: f64,
 }
 
 /// The fluid solver of a case (geometry, multigrid, inflow), at rest.
@@ -373,6 +389,8 @@ impl Simulation {
             dt_prev: None,
             capsules,
             dt_membrane: (f64::INFINITY, f64::INFINITY),
+            dt_spectral: f64::INFINITY,
+            next_spectrum: 0.0,
             limits: Limits { max_node_speed: n.max_node_speed, max_volume_drift: n.max_volume_drift },
             max_near_wall: 0,
             next_mesh: 0.0,
@@ -403,6 +421,7 @@ impl Simulation {
             dt_limit: self.dt_limit,
             dt_prev: self.dt_prev,
             max_near_wall: self.max_near_wall,
+            next_spectrum: self.next_spectrum,
         }
     }
 
@@ -422,6 +441,7 @@ impl Simulation {
             dt_limit,
             dt_prev,
             max_near_wall,
+            next_spectrum,
         } = state;
         fluid.restore(fs)?;
         let mut capsules = Vec::with_capacity(cs.len());
@@ -445,6 +465,7 @@ impl Simulation {
         (sim.next_slice, sim.next_mesh, sim.next_checkpoint) = (next_slice, next_mesh, next_checkpoint);
         (sim.dt_limit, sim.dt_limit_prev, sim.dt_prev) = (dt_limit, dt_limit, dt_prev);
         (sim.max_near_wall, sim.exits, sim.resumed) = (max_near_wall, exits, true);
+        sim.next_spectrum = next_spectrum;
         sim.dt_membrane = sim.membrane_limits();
         Ok(sim)
     }
@@ -458,6 +479,31 @@ impl Simulation {
         }
         let state = self.state();
         obs.checkpoint(&state)
+    }
+
+    /// The spectral membrane limit: every capsule's rate Λ re-estimated when due (every
+    /// `numerics.spectral_interval`, and at once for a capsule without an estimate), the
+    /// smallest `spectral_cfl/Λ`. A failed estimate (a mesh the force cannot be evaluated on)
+    /// keeps the previous rate: the next step's force checks give the diagnosis.
+    fn spectral_limit(&mut self) -> f64 {
+        let start = Instant::now();
+        let n = &self.case.numerics;
+        let (c_s, every) = (n.spectral_cfl, n.spectral_interval);
+        let t = self.fluid.time;
+        let due = t >= self.next_spectrum * (1.0 - 1e-12) - 1e-12;
+        let h = self.fluid.geo.h;
+        for cap in &mut self.capsules {
+            if due || cap.spectral_rate == 0.0 {
+                let _ = cap.estimate_rate(h);
+            }
+        }
+        if due {
+            while self.next_spectrum <= t * (1.0 + 1e-12) + 1e-12 {
+                self.next_spectrum += every;
+            }
+        }
+        self.profile.spectrum += start.elapsed().as_secs_f64();
+        self.capsules.iter().map(|c| c.dt_spectral(c_s)).fold(f64::INFINITY, f64::min)
     }
 
     /// Smallest explicit membrane limits (Δt_elastic, Δt_bending) over the capsules.
@@ -640,13 +686,24 @@ impl Simulation {
         }
         let (el, be) = self.membrane_limits();
         self.dt_membrane = (el, be);
-        if el < dt {
-            dt = el;
-            self.dt_limit = DtLimit::Elastic;
-        }
-        if be < dt {
-            dt = be;
-            self.dt_limit = DtLimit::Bending;
+        match n.membrane_limit {
+            MembraneLimit::Heuristic => {
+                if el < dt {
+                    dt = el;
+                    self.dt_limit = DtLimit::Elastic;
+                }
+                if be < dt {
+                    dt = be;
+                    self.dt_limit = DtLimit::Bending;
+                }
+            }
+            MembraneLimit::Spectral => {
+                self.dt_spectral = self.spectral_limit();
+                if self.dt_spectral < dt {
+                    dt = self.dt_spectral;
+                    self.dt_limit = DtLimit::Membrane;
+                }
+            }
         }
         if let Some(p) = self.dt_prev {
             // variable-step BDF2 is zero-stable for ratios below 1 + √2: grow by at most 20 %
@@ -723,8 +780,8 @@ impl Simulation {
             .min_by(|a, b| a.2.total_cmp(&b.2));
         match best {
             Some((c, i, d)) => format!(
-                "; nearest membrane node: capsule {c} node {i} at {d:.3} a (Δt limits: elastic {:.3e}, bending {:.3e})",
-                self.dt_membrane.0, self.dt_membrane.1
+                "; nearest membrane node: capsule {c} node {i} at {d:.3} a (Δt limits: spectral {:.3e}, heuristic elastic {:.3e}, bending {:.3e})",
+                self.dt_spectral, self.dt_membrane.0, self.dt_membrane.1
             ),
             None => String::new(),
         }
@@ -852,9 +909,9 @@ impl Simulation {
         let pairs = Simulation::interspacings(&s);
         let near: usize = self.capsules.iter().map(|c| c.near_wall).sum();
         let (el, be) = self.dt_membrane;
-        let el = if el.is_finite() { el } else { 0.0 };
-        let be = if be.is_finite() { be } else { 0.0 };
-        obs.capsules(self.fluid.steps, self.fluid.time, &s, [el, be, near as f64, s.len() as f64], &pairs)
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let membrane = [finite(el), finite(be), finite(self.dt_spectral), near as f64, s.len() as f64];
+        obs.capsules(self.fluid.steps, self.fluid.time, &s, membrane, &pairs)
     }
 
     fn emit_meshes(&mut self, obs: &mut dyn Observer, wants: &crate::record::Wants) -> Result<()> {

@@ -122,12 +122,17 @@ fn capsule_in_straight_duct() {
     assert!((e.reduced_area - s.reduced_area).abs() < 0.01);
 }
 
-/// An explicit membrane step far beyond its limit blows up and is stopped with a diagnosis that
-/// names the capsule.
+/// An explicit membrane step far beyond its (heuristic) limit blows up and is stopped with a
+/// diagnosis that names the capsule.
 #[test]
 fn membrane_instability_is_diagnosed() {
     // Ca = 0.002 with 10× the explicit membrane limits (and a large fluid CFL)
-    let case = common::case(&duct_case(0.002, 1.0, 3.0, "membrane_cfl = [10.0, 10.0]\ncfl = 0.8\ndt_max = 1.0"));
+    let case = common::case(&duct_case(
+        0.002,
+        1.0,
+        3.0,
+        "membrane_limit = \"heuristic\"\nmembrane_cfl = [10.0, 10.0]\ncfl = 0.8\ndt_max = 1.0",
+    ));
     let mut sim = Simulation::from_case(&case).unwrap();
     let mut rec = common::memory_recorders();
     let err = sim.run(&mut rec, &mut |_| {}).expect_err("must go unstable");
@@ -203,4 +208,36 @@ fn study_force_weighting_stiffens_the_capsule_in_the_duct() {
         assert!(c.centroid[0].abs() < 1e-8 && c.centroid[2].abs() < 1e-8, "off axis {:?}", c.centroid);
         assert!(c.volume_drift.abs() < 0.01);
     }
+}
+
+/// The spectral membrane limit brackets the stability edge of the explicit node update: a stiff
+/// capsule (Ca 0.005, where the membrane, not the CFL, bounds Δt) runs stably at the default
+/// fraction 0.5 of the estimated edge 1/Λ, with the limit active and σ2 small, and goes unstable
+/// at 4× that, twice the estimated edge: mesh-scale oscillations that saturate (σ2 max 0.43 by
+/// t = 0.15, against 0.02 when stable) and pump volume until the drift limit (1 % here) stops
+/// the run with a diagnosis. Λ ∝ 1/Ca, so the test is the same at every Ca.
+#[test]
+fn spectral_limit_brackets_the_stability_edge() {
+    let run = |spectral_cfl: f64, t_end: f64| {
+        let extra = format!("spectral_cfl = {spectral_cfl}\nmax_volume_drift = 0.01");
+        let case = common::case(&duct_case(0.005, 1.0, t_end, &extra));
+        let mut sim = Simulation::from_case(&case).unwrap();
+        let mut rec = common::memory_recorders();
+        let out = sim.run(&mut rec, &mut |_| {});
+        let rate = sim.capsules.first().map(|c| c.spectral_rate).unwrap_or(0.0);
+        let sigma = sim.capsule_scalars().ok().and_then(|s| s.first().map(|c| c.sigma2_max)).unwrap_or(f64::NAN);
+        (out, sim.dt_spectral, sim.fluid.steps, rate, sigma)
+    };
+    let (ok, dt, steps, rate, sigma) = run(0.5, 0.4);
+    let summary = ok.expect("stable at half the estimated edge");
+    println!("spectral_cfl 0.5: Λ = {rate:.4e}, Δt = {dt:.4e}, {steps} steps, σ2 max {sigma:.4}, {:?}", summary.stop);
+    // the membrane limit is the binding one (the CFL step here is 0.024)
+    assert!(dt < 0.01 && (dt - 0.5 / rate).abs() < 1e-12 * dt, "Δt {dt} vs 0.5/Λ {}", 0.5 / rate);
+    assert!(steps as f64 > 0.4 / dt * 0.9, "{steps} steps at Δt {dt}");
+    assert!(sigma < 0.1, "σ2 max {sigma} at half the edge");
+    let (bad, dt2, steps2, _, _) = run(2.0, 3.0);
+    println!("spectral_cfl 2.0: Δt = {dt2:.4e}, {steps2} steps, {bad:?}");
+    let err = bad.expect_err("unstable at twice the estimated edge");
+    assert!(matches!(err, Error::Unstable { .. }), "{err:?}");
+    assert!(err.to_string().contains("capsule 0"), "{err}");
 }

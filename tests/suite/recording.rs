@@ -367,6 +367,7 @@ fn mcap_log_is_valid_and_documented() {
         "fluid_projection",
         "fluid_other",
         "node_advance",
+        "membrane_spectrum",
         "checks",
         "recording",
     ] {
