@@ -248,6 +248,9 @@ pub struct Mode {
     pub peak_offset: [f64; 3],
 }
 
+/// A symmetric positive weight W of an inner product, applied to a vector.
+type Weight<'a> = dyn Fn(&[f64]) -> Vec<f64> + 'a;
+
 /// Extreme eigenvalues of an operator self-adjoint in the inner product `⟨x, y⟩ = xᵀ W y`
 /// (W = identity when `weight` is None): Lanczos with full reorthogonalisation, `steps`
 /// iterations from a fixed pseudo-random start. Returns (value, Ritz vector) sorted ascending.
@@ -255,7 +258,7 @@ fn lanczos(
     n: usize,
     steps: usize,
     apply: &mut dyn FnMut(&[f64], &mut [f64]),
-    weight: Option<&dyn Fn(&[f64]) -> Vec<f64>>,
+    weight: Option<&Weight<'_>>,
     start: &dyn Fn(&mut [f64]),
 ) -> Vec<(f64, Vec<f64>)> {
     let dot = |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(x, y)| x * y).sum() };

@@ -393,13 +393,13 @@ impl Capsule {
         out.fill(Vector3::zeros());
         if part != ForcePart::Bending {
             let mut states = vec![TriangleState::default(); self.mesh.n_triangles()];
-            self.elastic.forces(&self.params.law, x, out, &mut states)?;
+            self.elastic.forces_par(&self.params.law, x, out, &mut states)?;
         }
         if part != ForcePart::Elastic && self.params.eb > 0.0 {
             let mut bend = vec![Vector3::zeros(); x.len()];
             match self.energy_bending.as_mut() {
                 Some(j) => j.forces(&self.mesh, x, &mut bend)?,
-                None => self.bending.forces(&self.mesh, x, &mut self.curv, &mut bend)?,
+                None => self.bending.forces_par(&self.mesh, x, &mut self.curv, &mut bend)?,
             }
             out.iter_mut().zip(&bend).for_each(|(f, b)| *f += b);
         }
