@@ -36,6 +36,7 @@ write() { # name description re ca count spacing dc t_end [cpd] [prerelax]
     echo
     echo "[numerics]"
     echo "cells_per_diameter = $cpd"
+    echo "volume_correction = true   # the study's per-step volume correction: uncorrected drift ≥ 0.5 % per passage (docs/stability.md §6)"
     echo
     echo "[output]"
     echo "scalars_every = 5"
