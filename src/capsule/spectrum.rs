@@ -24,7 +24,9 @@
 //!   `max(‖A v_k‖ / ‖v_k‖)` over the iterations.
 //!
 //! The rate depends on the stress state (compressed triangles stiffen, crushed ones soften),
-//! so it is re-estimated every `numerics.spectral_interval` a/U0 and held in between. The
+//! so it is re-estimated every `numerics.spectral_interval` a/U0 and held in between; while
+//! the limit moves by less than 10 % between estimates the interval doubles, up to 8× (the
+//! O(N²) mobility product costs ≈ 3 s per estimate at 10 242 nodes). The
 //! heuristic limits `c_el Ca h` and `c_b Ca h³/Eb*` ([`super::Capsule::dt_limits`], still
 //! logged) miss it in both directions: 5–10× too small at 32 cells per diameter and level 4,
 //! too large at 16 and level 4 with the one-ring fit (docs/stability.md §3, where the

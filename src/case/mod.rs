@@ -205,7 +205,8 @@ pub struct Numerics {
     pub membrane_limit: MembraneLimit,
     /// Fraction of the explicit AB2 limit 1/Λ that Δt may take (spectral limit).
     pub spectral_cfl: f64,
-    /// Simulated time between two estimates of Λ (a/U0).
+    /// Simulated time between two estimates of Λ (a/U0); doubled, up to 8×, while the limit
+    /// moves by less than 10 % between estimates.
     pub spectral_interval: f64,
     /// Node speed (U0) above which a capsule run is declared unstable.
     pub max_node_speed: f64,

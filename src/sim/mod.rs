@@ -222,6 +222,10 @@ impl DtLimit {
     }
 }
 
+/// Largest interval between two estimates of the spectral limit, in units of
+/// `numerics.spectral_interval` (module [`Simulation::spectral_limit`]).
+pub const SPECTRAL_INTERVAL_GROWTH: f64 = 8.0;
+
 /// A case being run: the fluid state plus the clock.
 pub struct Simulation {
     pub case: Case,
@@ -239,8 +243,9 @@ pub struct Simulation {
     /// Last spectral membrane limit `spectral_cfl/Λ` (smallest over capsules; ∞ without
     /// capsules or in heuristic mode).
     pub dt_spectral: f64,
-    /// Simulated time at which the rates Λ are re-estimated next.
+    /// Simulated time at which the rates Λ are re-estimated next, and the current interval.
     next_spectrum: f64,
+    spectrum_every: f64,
     limits: Limits,
     /// Largest number of near-wall nodes seen in one step.
     pub max_near_wall: usize,
@@ -280,6 +285,7 @@ pub struct SimState {
     pub dt_prev: Option<f64>,
     pub max_near_wall: usize,
     pub next_spectrum: f64,
+    pub spectrum_every: f64,
 }
 
 /// The fluid solver of a case (geometry, multigrid, inflow), at rest.
@@ -391,6 +397,7 @@ impl Simulation {
             dt_membrane: (f64::INFINITY, f64::INFINITY),
             dt_spectral: f64::INFINITY,
             next_spectrum: 0.0,
+            spectrum_every: 0.0,
             limits: Limits { max_node_speed: n.max_node_speed, max_volume_drift: n.max_volume_drift },
             max_near_wall: 0,
             next_mesh: 0.0,
@@ -422,6 +429,7 @@ impl Simulation {
             dt_prev: self.dt_prev,
             max_near_wall: self.max_near_wall,
             next_spectrum: self.next_spectrum,
+            spectrum_every: self.spectrum_every,
         }
     }
 
@@ -442,6 +450,7 @@ impl Simulation {
             dt_prev,
             max_near_wall,
             next_spectrum,
+            spectrum_every,
         } = state;
         fluid.restore(fs)?;
         let mut capsules = Vec::with_capacity(cs.len());
@@ -465,7 +474,7 @@ impl Simulation {
         (sim.next_slice, sim.next_mesh, sim.next_checkpoint) = (next_slice, next_mesh, next_checkpoint);
         (sim.dt_limit, sim.dt_limit_prev, sim.dt_prev) = (dt_limit, dt_limit, dt_prev);
         (sim.max_near_wall, sim.exits, sim.resumed) = (max_near_wall, exits, true);
-        sim.next_spectrum = next_spectrum;
+        (sim.next_spectrum, sim.spectrum_every) = (next_spectrum, spectrum_every);
         sim.dt_membrane = sim.membrane_limits();
         Ok(sim)
     }
@@ -481,14 +490,17 @@ impl Simulation {
         obs.checkpoint(&state)
     }
 
-    /// The spectral membrane limit: every capsule's rate Λ re-estimated when due (every
-    /// `numerics.spectral_interval`, and at once for a capsule without an estimate), the
-    /// smallest `spectral_cfl/Λ`. A failed estimate (a mesh the force cannot be evaluated on)
-    /// keeps the previous rate: the next step's force checks give the diagnosis.
+    /// The spectral membrane limit: every capsule's rate Λ re-estimated when due (and at once
+    /// for a capsule without an estimate), the smallest `spectral_cfl/Λ`. The interval between
+    /// estimates starts at `numerics.spectral_interval`, doubles (up to
+    /// [`SPECTRAL_INTERVAL_GROWTH`] times it) while the limit moves by less than 10 % from one
+    /// estimate to the next, and falls back to it when the limit moves more. A failed estimate
+    /// (a mesh the force cannot be evaluated on) keeps the previous rate: the next step's force
+    /// checks give the diagnosis.
     fn spectral_limit(&mut self) -> f64 {
         let start = Instant::now();
         let n = &self.case.numerics;
-        let (c_s, every) = (n.spectral_cfl, n.spectral_interval);
+        let (c_s, base) = (n.spectral_cfl, n.spectral_interval);
         let t = self.fluid.time;
         let due = t >= self.next_spectrum * (1.0 - 1e-12) - 1e-12;
         let h = self.fluid.geo.h;
@@ -497,13 +509,15 @@ impl Simulation {
                 let _ = cap.estimate_rate(h);
             }
         }
+        let limit = self.capsules.iter().map(|c| c.dt_spectral(c_s)).fold(f64::INFINITY, f64::min);
         if due {
-            while self.next_spectrum <= t * (1.0 + 1e-12) + 1e-12 {
-                self.next_spectrum += every;
-            }
+            let steady = self.dt_spectral.is_finite() && (limit / self.dt_spectral - 1.0).abs() < 0.1;
+            self.spectrum_every =
+                if steady { (2.0 * self.spectrum_every.max(base)).min(SPECTRAL_INTERVAL_GROWTH * base) } else { base };
+            self.next_spectrum = t + self.spectrum_every;
         }
         self.profile.spectrum += start.elapsed().as_secs_f64();
-        self.capsules.iter().map(|c| c.dt_spectral(c_s)).fold(f64::INFINITY, f64::min)
+        limit
     }
 
     /// Smallest explicit membrane limits (Δt_elastic, Δt_bending) over the capsules.
