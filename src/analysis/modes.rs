@@ -82,13 +82,17 @@ impl Stiffness {
     }
 }
 
-/// Ring distances from `start` over the mesh edges, up to `max` (usize::MAX beyond).
-fn ring_distances(cap: &Capsule, start: &[usize], max: usize) -> Vec<usize> {
+/// Breadth-first search over the mesh edges from the nodes `start`, up to `max` rings: each
+/// node's ring distance (usize::MAX beyond `max`) and the start node it was reached from (None
+/// beyond; unique when the start nodes are more than 2·max rings apart).
+fn ring_bfs(cap: &Capsule, start: &[usize], max: usize) -> (Vec<usize>, Vec<Option<usize>>) {
     let n = cap.mesh.n_nodes();
     let mut d = vec![usize::MAX; n];
+    let mut from = vec![None; n];
     let mut q = VecDeque::new();
     for &s in start {
         d[s] = 0;
+        from[s] = Some(s);
         q.push_back(s);
     }
     while let Some(i) = q.pop_front() {
@@ -98,11 +102,12 @@ fn ring_distances(cap: &Capsule, start: &[usize], max: usize) -> Vec<usize> {
         for &j in cap.mesh.ring(i) {
             if d[j] == usize::MAX {
                 d[j] = d[i] + 1;
+                from[j] = from[i];
                 q.push_back(j);
             }
         }
     }
-    d
+    (d, from)
 }
 
 const EPS: f64 = 1e-6;
@@ -124,7 +129,7 @@ pub fn stiffness(cap: &mut Capsule, part: ForcePart) -> Result<Stiffness> {
         cap.forces_at(&x, part, &mut fm)?;
         x[s] = x0[s];
         evaluations += 2;
-        let d = ring_distances(cap, &[s], usize::MAX);
+        let (d, _) = ring_bfs(cap, &[s], usize::MAX);
         for i in 0..n {
             if (fp[i] - fm[i]).norm() > 0.0 {
                 radius = radius.max(d[i]);
@@ -136,7 +141,7 @@ pub fn stiffness(cap: &mut Capsule, part: ForcePart) -> Result<Stiffness> {
     let mut colour = vec![usize::MAX; n];
     let mut colours: Vec<Vec<usize>> = Vec::new();
     for i in 0..n {
-        let d = ring_distances(cap, &[i], sep - 1);
+        let (d, _) = ring_bfs(cap, &[i], sep - 1);
         let mut taken = vec![false; colours.len() + 1];
         for j in 0..n {
             if d[j] < sep && colour[j] != usize::MAX {
@@ -150,12 +155,10 @@ pub fn stiffness(cap: &mut Capsule, part: ForcePart) -> Result<Stiffness> {
         colour[i] = c;
         colours[c].push(i);
     }
-    // owner of each row within R rings of a perturbed node of the colour
     let mut entries = Vec::new();
     for group in &colours {
-        let d = ring_distances(cap, group, radius);
-        // nearest perturbed node of each row: BFS labels
-        let owner = owners(cap, group, radius);
+        // the perturbed node of the colour that each row within R rings of one belongs to
+        let (_, owner) = ring_bfs(cap, group, radius);
         for comp in 0..3 {
             for &j in group {
                 x[j][comp] += EPS;
@@ -170,9 +173,6 @@ pub fn stiffness(cap: &mut Capsule, part: ForcePart) -> Result<Stiffness> {
             }
             evaluations += 2;
             for i in 0..n {
-                if d[i] > radius {
-                    continue;
-                }
                 let Some(j) = owner[i] else { continue };
                 let df = -(fp[i] - fm[i]) / (2.0 * EPS);
                 for r in 0..3 {
@@ -187,33 +187,6 @@ pub fn stiffness(cap: &mut Capsule, part: ForcePart) -> Result<Stiffness> {
         return Err(Error::Geometry("membrane stiffness: non-finite entry".into()));
     }
     Ok(Stiffness { n: 3 * n, entries, radius, evaluations })
-}
-
-/// For each node within `radius` rings of `group`, the node of `group` it belongs to (unique:
-/// group members are more than 2·radius rings apart).
-fn owners(cap: &Capsule, group: &[usize], radius: usize) -> Vec<Option<usize>> {
-    let n = cap.mesh.n_nodes();
-    let mut own = vec![None; n];
-    let mut d = vec![usize::MAX; n];
-    let mut q = VecDeque::new();
-    for &s in group {
-        d[s] = 0;
-        own[s] = Some(s);
-        q.push_back(s);
-    }
-    while let Some(i) = q.pop_front() {
-        if d[i] >= radius {
-            continue;
-        }
-        for &j in cap.mesh.ring(i) {
-            if d[j] == usize::MAX {
-                d[j] = d[i] + 1;
-                own[j] = own[i];
-                q.push_back(j);
-            }
-        }
-    }
-    own
 }
 
 fn flat(v: &[Vector3<f64>]) -> Vec<f64> {
@@ -273,7 +246,8 @@ fn lanczos(
     let m = steps.min(n);
     let mut q: Vec<Vec<f64>> = Vec::with_capacity(m);
     let mut wq: Vec<Vec<f64>> = Vec::with_capacity(m);
-    let mut v: Vec<f64> = (0..n).map(|i| ((i as f64 * 12.9898 + 78.233).sin() * 43758.5453).fract() - 0.5).collect();
+    // the spectral limit's start vector, flattened: the same pseudo-random pattern
+    let mut v = flat(&spectrum::start_vector(n / 3));
     start(&mut v);
     let mut wv = weigh(&v);
     let nv = dot(&v, &wv).sqrt();

@@ -104,7 +104,7 @@ pub fn project_out(basis: &[Vec<Vector3<f64>>], v: &mut [Vector3<f64>]) {
 }
 
 /// Deterministic start vector (a mesh-scale pattern with every component).
-fn start_vector(n: usize) -> Vec<Vector3<f64>> {
+pub fn start_vector(n: usize) -> Vec<Vector3<f64>> {
     let r = |k: usize| ((k as f64 * 12.9898 + 78.233).sin() * 43758.5453).fract() - 0.5;
     (0..n).map(|i| Vector3::new(r(3 * i), r(3 * i + 1), r(3 * i + 2))).collect()
 }
