@@ -686,12 +686,17 @@ fn dispatch(cli: Cli) -> Result<()> {
                 }
                 out!("{head} K_s highest | {}", row(&s.highest));
                 if let (Some((_, hi)), ForcePart::Total) = (&s.rates, part) {
-                    // the solver's own estimate (power iteration, cold start) against Lanczos
-                    let power = cap.estimate_rate(h)?;
+                    // the solver's own estimates against Lanczos: the one the run held at the
+                    // checkpoint (warm-started power iteration, 0 before any) and a cold one
+                    let held = cap.spectral_rate;
+                    cap.forget_spectrum();
+                    let cold = cap.estimate_rate(h)?;
+                    let pct = |v: f64| 100.0 * (v / hi.value - 1.0);
                     out!(
-                        "{head} solver's estimate Λ (power iteration, {} iterations) | {power:.4e} ({:+.1} % of Lanczos {:.4e}) | | | | |",
+                        "{head} solver's estimate Λ: held by the run {held:.4e} ({:+.1} %), cold ({} iterations) {cold:.4e} ({:+.1} %), of Lanczos {:.4e} | | | | | |",
+                        pct(held),
                         capsule_view::capsule::spectrum::COLD_ITERATIONS,
-                        100.0 * (power / hi.value - 1.0),
+                        pct(cold),
                         hi.value
                     );
                 }

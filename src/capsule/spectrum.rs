@@ -159,6 +159,13 @@ impl Capsule {
         Ok(rate)
     }
 
+    /// Forget the last estimate (rate and vector): the next [`Capsule::estimate_rate`] starts
+    /// cold.
+    pub fn forget_spectrum(&mut self) {
+        self.spectral_rate = 0.0;
+        self.spectral_vector.clear();
+    }
+
     /// The explicit limit `c_s / Λ` of the last estimate (∞ before any, or for a rate of 0).
     pub fn dt_spectral(&self, c_s: f64) -> f64 {
         if self.spectral_rate > 0.0 {
