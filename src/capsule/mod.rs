@@ -59,6 +59,7 @@
 //! from the 2 × 2 (y, z) block of M.
 
 pub mod spectrum;
+pub mod subgrid;
 
 use crate::coupling::Stencils;
 use crate::error::{Error, Result};
@@ -183,6 +184,8 @@ pub struct Capsule {
     /// Folded-edge limit: adjacent triangle normals more than this far apart (degrees) stop the
     /// run (`numerics.max_fold_angle`, default 120).
     pub max_fold_angle: f64,
+    /// β of the mesh-scale mobility ([`subgrid`], `numerics.mesh_mobility`); 0 = off.
+    pub mesh_mobility: f64,
     /// Cumulative volume added by the correction, relative to V0.
     pub corrected: f64,
     /// Wall time of the last force evaluation: [elastic (with the triangle checks), bending], s.
@@ -279,6 +282,7 @@ impl Capsule {
             volume0,
             near_wall: 0,
             volume_correction: false,
+            mesh_mobility: 0.0,
             max_fold_angle: 120.0,
             corrected: 0.0,
             force_seconds: [0.0; 2],
@@ -382,6 +386,17 @@ impl Capsule {
                 *f += b;
             }
             self.force_seconds[1] = start.elapsed().as_secs_f64() - elastic;
+        }
+        if self.mesh_mobility > 0.0 {
+            subgrid::add_mesh_scale_velocity(
+                &self.mesh,
+                &self.x,
+                &self.force,
+                self.params.ca,
+                self.mesh_mobility,
+                &mut self.vel,
+            )
+            .map_err(|e| unstable(fluid, format!("capsule {}: mesh-scale mobility failed ({e})", self.id)))?;
         }
         Ok(())
     }

@@ -220,6 +220,10 @@ pub struct Numerics {
     /// Restore each capsule's volume after every move (minimal-norm correction, logged as
     /// `capsule/<id>/volume_correction`). Off by default.
     pub volume_correction: bool,
+    /// β of the mesh-scale mobility ([`crate::capsule::subgrid`]): node velocities gain
+    /// `β (I − n nᵀ)(F − a f̄)/(6π Ca √a)` for the part of the membrane force the kernel cannot
+    /// carry. Default 0.3 (docs/stability.md §8); 0 = off (the plain IB node velocity).
+    pub mesh_mobility: f64,
 }
 
 impl Default for Numerics {
@@ -245,6 +249,9 @@ impl Default for Numerics {
             max_fold_angle: 120.0,
             stop_on_wall_contact: false,
             volume_correction: false,
+            // holds the mesh from β = 0.1 on; passage metrics agree within 0.1 % over
+            // β = 0.1–1; 0.3 leaves Δt at the CFL step at 32/L4 for Ca ≥ 0.15 (stability.md §8)
+            mesh_mobility: 0.3,
         }
     }
 }
@@ -659,6 +666,7 @@ impl Case {
         )?;
         range("numerics.max_node_speed", n.max_node_speed, 0.0, false, 1e6, "0 < max_node_speed ≤ 1e6 (U0)")?;
         range("numerics.max_volume_drift", n.max_volume_drift, 0.0, false, 1.0, "0 < max_volume_drift ≤ 1")?;
+        range("numerics.mesh_mobility", n.mesh_mobility, 0.0, true, 10.0, "0 ≤ mesh_mobility ≤ 10 (0 = off)")?;
         range("numerics.max_fold_angle", n.max_fold_angle, 30.0, true, 179.0, "30 ≤ max_fold_angle ≤ 179 (degrees)")?;
         if let Some(r) = &self.release {
             r.validate(self)?;

@@ -241,3 +241,38 @@ fn spectral_limit_brackets_the_stability_edge() {
     assert!(matches!(err, Error::Unstable { .. }), "{err:?}");
     assert!(err.to_string().contains("capsule 0"), "{err}");
 }
+
+/// The creep of the study's resolution (docs/stability.md §2, §8): at 32 cells per diameter and
+/// 2562 nodes, Ca 0.35, Re 50, study's force weighting, the compressed triangles on the rear
+/// band crushed (smallest angle 40° → 9° by t = 14) and an edge folded at t = 14.8 with the
+/// plain IB node velocity. With the default mesh-scale mobility the mesh must stay healthy to
+/// t = 16: no fold, smallest angle above 38° and not falling, at the CFL step.
+#[test]
+fn mesh_scale_mobility_holds_the_compressed_rear_at_the_study_resolution() {
+    let text = duct_case(0.35, 50.0, 16.0, "cells_per_diameter = 32")
+        .replace("cells_per_diameter = 16\n", "")
+        .replace("length = 8.0", "length = 8.0\nmirror_z = true")
+        .replace("mesh_level = 3", "mesh_level = 4\nforce_area = \"current\"");
+    let case = common::case(&text);
+    assert_eq!(case.numerics.cells_per_diameter, 32);
+    assert!(case.numerics.mesh_mobility > 0.0, "the default holds the mesh");
+    let (sim, summary, rec) = common::run(&case);
+    let caps = rec.capsule_memory.unwrap();
+    let at = |t: f64| caps.iter().find(|(_, ts, _)| *ts >= t).map(|(_, _, c)| c[0]).unwrap();
+    let (early, last) = (at(4.0), caps.last().unwrap().2[0]);
+    println!(
+        "32/L4 Ca 0.35 Re 50 (current weighting), {} steps to t = {:.2}: smallest angle {:.2}° (t 4) → {:.2}°, A {:.4}, V {:.4}, σ2 max {:.4}, Δt {:.3e}",
+        summary.steps, summary.sim_time, early.min_angle, last.min_angle, last.reduced_area, last.speed, last.sigma2_max, sim.dt_spectral
+    );
+    assert!(summary.sim_time >= 16.0 - 1e-9, "ended at {}", summary.sim_time);
+    assert!(last.min_angle > 38.0, "mesh degraded: smallest angle {}", last.min_angle);
+    assert!(
+        last.min_angle > 0.97 * early.min_angle,
+        "smallest angle falling: {} → {}",
+        early.min_angle,
+        last.min_angle
+    );
+    assert!(last.reduced_area > 1.1 && last.reduced_area < 1.2, "A {}", last.reduced_area);
+    // the membrane does not bound Δt here: the CFL step (≈ 1.19e-2) is taken
+    assert!(summary.steps < 1450, "{} steps: the membrane limit bound Δt", summary.steps);
+}
