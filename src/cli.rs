@@ -376,6 +376,14 @@ fn dispatch(cli: Cli) -> Result<()> {
                     (None, Some(p)) => out!("  capsule centre        {p:?} a"),
                     (None, None) => {}
                 }
+                if c.numerics.mesh_mobility > 0.0 {
+                    out!(
+                        "  mesh-scale mobility   β = {}: nodes also move by β (I − n nᵀ)(F − a f̄)/(6π Ca √a), the sub-kernel flow of the load's mesh-scale part (numerics.mesh_mobility; in Λ below)",
+                        c.numerics.mesh_mobility
+                    );
+                } else {
+                    out!("  mesh-scale mobility   off (numerics.mesh_mobility = 0): the plain IB node velocity");
+                }
                 let bend = if cap.bending > 0.0 {
                     format!("{:.3e}", cb * cap.ca * he.powi(3) / cap.bending)
                 } else {
@@ -390,6 +398,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                         let mut m = capsule_view::membrane::Mesh::sphere(cap.mesh_level, 1.0)?;
                         m.set_reference_to_current();
                         let mut caps = capsule_view::capsule::Capsule::unattached(0, cap.params()?, m)?;
+                        caps.mesh_mobility = c.numerics.mesh_mobility;
                         let rate = caps.estimate_rate(r.h)?;
                         out!(
                             "  membrane dt limit     spectral: Λ = {rate:.3e} U0/a at the rest shape → Δt ≤ {} · 1/Λ = {:.3e} a/U0, re-estimated every {} a/U0 as the membrane loads (heuristic, not applied: {heuristic})",
