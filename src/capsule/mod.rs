@@ -387,18 +387,25 @@ impl Capsule {
             }
             self.force_seconds[1] = start.elapsed().as_secs_f64() - elastic;
         }
-        if self.mesh_mobility > 0.0 {
-            subgrid::add_mesh_scale_velocity(
-                &self.mesh,
-                &self.x,
-                &self.force,
-                self.params.ca,
-                self.mesh_mobility,
-                &mut self.vel,
-            )
-            .map_err(|e| unstable(fluid, format!("capsule {}: mesh-scale mobility failed ({e})", self.id)))?;
-        }
         Ok(())
+    }
+
+    /// Stage: add the velocity of the mesh-scale mobility ([`subgrid`]) of the forces of the
+    /// last [`Capsule::compute_forces`] to the interpolated node velocities (nothing with
+    /// β = 0). Call once per interpolation.
+    pub fn add_mesh_mobility(&mut self, fluid: &Fluid) -> Result<()> {
+        if self.mesh_mobility == 0.0 {
+            return Ok(());
+        }
+        subgrid::add_mesh_scale_velocity(
+            &self.mesh,
+            &self.x,
+            &self.force,
+            self.params.ca,
+            self.mesh_mobility,
+            &mut self.vel,
+        )
+        .map_err(|e| unstable(fluid, format!("capsule {}: mesh-scale mobility failed ({e})", self.id)))
     }
 
     /// The membrane force of `part` at arbitrary positions `x` (the capsule's operators and

@@ -11,7 +11,7 @@
 //! ```text
 //! 1. interpolate   U^n = Σ w(X^n) u^n            node velocities, stencils cached at X^n
 //! 2. forces        F^n = F_el(X^n) + F_bend(X^n) (+ triangle checks)
-//!                  U^n += β P_t (F^n − a f̄^n)/(6π Ca √a)   mesh-scale mobility ([`crate::capsule::subgrid`])
+//!    mobility      U^n += β P_t (F^n − a f̄^n)/(6π Ca √a)   mesh-scale mobility ([`crate::capsule::subgrid`])
 //! 3. spread        f = Σ F^n δ(x − X^n) / Ca     into Fluid::force (same stencils)
 //! 4. fluid         u^n → u^{n+1}                 SBDF2 + projection, f held over the step
 //! 5. move          X^{n+1} = X^n + Δt AB2(U^n, U^{n−1}); stencils rebuilt; wall count
@@ -118,7 +118,7 @@ pub struct Summary {
 /// [`Fluid::step`], the rest around the calls of [`Simulation::step`] and [`Simulation::run`]).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Profile {
-    /// Node velocities from the grid.
+    /// Node velocities: from the grid, plus the mesh-scale mobility.
     pub interpolation: f64,
     /// Elastic membrane forces and the triangle checks.
     pub elastic: f64,
@@ -380,6 +380,7 @@ impl Simulation {
         // forces, velocities and membrane limits of the initial state, for the first output
         sim.interpolate()?;
         sim.forces()?;
+        sim.mesh_mobility()?;
         sim.dt_membrane = sim.membrane_limits();
         Ok(sim)
     }
@@ -544,6 +545,12 @@ impl Simulation {
         self.capsules.iter_mut().try_for_each(|c| c.compute_forces(f))
     }
 
+    /// Stage 2, second half: the mesh-scale mobility of those forces, into the node velocities.
+    fn mesh_mobility(&mut self) -> Result<()> {
+        let f = &self.fluid;
+        self.capsules.iter_mut().try_for_each(|c| c.add_mesh_mobility(f))
+    }
+
     /// Stage 3: the force density of every capsule, in capsule order, into `Fluid::force`.
     fn spread(&mut self) -> Result<()> {
         if self.capsules.is_empty() {
@@ -603,6 +610,8 @@ impl Simulation {
             self.profile.elastic += c.force_seconds[0];
             self.profile.bending += c.force_seconds[1];
         }
+        self.mesh_mobility()?;
+        self.profile.interpolation += lap(&mut t);
         self.spread()?;
         self.profile.spreading += lap(&mut t);
         let fluid = &mut self.fluid;
@@ -650,6 +659,7 @@ impl Simulation {
                 let mut cap = new_capsule(rel.released, rel.params.clone(), p0, &self.fluid, &self.case.numerics)?;
                 cap.interpolate(&self.fluid)?;
                 cap.compute_forces(&self.fluid)?;
+                cap.add_mesh_mobility(&self.fluid)?;
                 self.capsules.push(cap);
                 rel.released += 1;
             }

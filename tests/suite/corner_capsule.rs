@@ -174,6 +174,7 @@ fn prerelaxed_release_continues_the_duct_run() {
     dcap.interpolate(&duct.fluid).unwrap();
     // node velocities as a step sees them: interpolated, plus the mesh-scale mobility of the forces
     dcap.compute_forces(&duct.fluid).unwrap();
+    dcap.add_mesh_mobility(&duct.fluid).unwrap();
     let (u_duct, s_duct) = (dcap.vel.clone(), dcap.scalars().unwrap());
     let sim = Simulation::from_case(&case).unwrap();
     let cap = &sim.capsules[0];
@@ -198,6 +199,7 @@ fn prerelaxed_release_continues_the_duct_run() {
     bare.transplant(0, nalgebra::Vector3::zeros(), &plain.fluid).unwrap();
     bare.interpolate(&plain.fluid).unwrap();
     bare.compute_forces(&plain.fluid).unwrap();
+    bare.add_mesh_mobility(&plain.fluid).unwrap();
     let du_bare = u_duct.iter().zip(&bare.vel).map(|(a, b)| (a - b).norm()).fold(0.0f64, f64::max);
     println!("in the undisturbed flow instead: max difference {du_bare:e}");
     assert!(du_bare > 10.0 * du, "the copied flow matters: {du_bare:e} vs {du:e}");
