@@ -7,7 +7,7 @@
 # centred on z = 0) at CPD cells per diameter and membrane level LEVEL to T_END, one run after
 # another, into recordings/steady/, skipping runs whose .mcap exists; then prints the table of
 # `capsule-view steady` and writes it as CSV. VARIANT (a copy of each case file under
-# recordings/steady/cases/):
+# recordings/steady/cases/; OUT=DIR writes elsewhere):
 #   nobend  capsule.bending = 0 (the boundary-integral literature's membrane)
 #   study   the study's own numerics: one-ring curvature stencil, per-step volume correction,
 #           Δt ≤ DT_MAX (default 1e-3)
@@ -16,7 +16,7 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 cpd=$1 level=$2 tend=$3 cas=$4 res=$5 areas=$6 bend=${7:-}
 bin=${CAPSULE_VIEW:-target/release/capsule-view}
-out=recordings/steady
+out=${OUT:-recordings/steady}
 mkdir -p "$out/cases"
 logs=()
 for area in $areas; do

@@ -456,12 +456,12 @@ fn dispatch(cli: Cli) -> Result<()> {
                 anyhow::bail!("--jobs {jobs}: allowed 1..=64");
             }
             let list = sweep::plan(&cases, &out, &over)?;
+            let exe = std::env::current_exe().context("locating the capsule-view executable")?;
             if let Some(dir) = emit_slurm {
-                let script = sweep::emit_slurm(&dir, &list, &out, &over, slurm_cpus, &slurm_time)?;
+                let script = sweep::emit_slurm(&exe, &dir, &list, &out, &over, slurm_cpus, &slurm_time)?;
                 out!("wrote {} ({} array tasks) and {}", script.display(), list.len(), dir.join("cases.txt").display());
                 return Ok(());
             }
-            let exe = std::env::current_exe().context("locating the capsule-view executable")?;
             let results = sweep::run(&exe, &list, jobs, &over)?;
             let mut failed = 0;
             out!("| case | outcome |");

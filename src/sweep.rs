@@ -266,7 +266,15 @@ fn run_one(exe: &Path, job: &Job, over: &Overrides, threads: usize, bar: &indica
 /// Write a Slurm job array for the sweep into `dir`: `cases.txt` (one case per line, absolute
 /// paths), `sweep.slurm` (one array task per case) and a `logs/` folder. Memory per task from
 /// the largest case's estimate (+50 %, at least 2 GiB).
-pub fn emit_slurm(dir: &Path, list: &[Job], out: &Path, over: &Overrides, cpus: usize, time: &str) -> Result<PathBuf> {
+pub fn emit_slurm(
+    exe: &Path,
+    dir: &Path,
+    list: &[Job],
+    out: &Path,
+    over: &Overrides,
+    cpus: usize,
+    time: &str,
+) -> Result<PathBuf> {
     std::fs::create_dir_all(dir.join("logs")).map_err(|e| Error::io(dir, e))?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
@@ -281,6 +289,9 @@ pub fn emit_slurm(dir: &Path, list: &[Job], out: &Path, over: &Overrides, cpus: 
     std::fs::write(&cases, lines).map_err(|e| Error::io(&cases, e))?;
     let mem_gib = ((mem as f64 * 1.5) / (1u64 << 30) as f64).ceil().max(2.0) as usize;
     let over_args = over.args().join(" ");
+    // the binary that writes the script runs it (a cluster node need not have `capsule-view` on
+    // PATH); CAPSULE_VIEW overrides it at submission
+    let exe = exe.canonicalize().unwrap_or_else(|_| exe.to_path_buf());
     let script = format!(
         r#"#!/bin/bash
 # capsule-view sweep of {n} cases (written by `capsule-view sweep --emit-slurm`).
@@ -297,9 +308,11 @@ NAME=$(basename "$CASE" .toml)
 OUT={out}
 mkdir -p "$OUT"
 export RAYON_NUM_THREADS=${{SLURM_CPUS_PER_TASK}}
+# the binary that wrote this script; set CAPSULE_VIEW to use another
+BIN=${{CAPSULE_VIEW:-{exe}}}
 # skip a case whose outputs are complete (same rule as the local sweep)
 if [ -f "$OUT/$NAME.done" ]; then echo "complete: $NAME"; exit 0; fi
-capsule-view run "$CASE" --save "$OUT/$NAME.rrd" --mcap "$OUT/$NAME.mcap" --plain {over_args} > "$OUT/$NAME.summary"
+"$BIN" run "$CASE" --save "$OUT/$NAME.rrd" --mcap "$OUT/$NAME.mcap" --plain {over_args} > "$OUT/$NAME.summary"
 mv "$OUT/$NAME.summary" "$OUT/$NAME.done"
 "#,
         n = list.len(),
@@ -307,6 +320,7 @@ mv "$OUT/$NAME.summary" "$OUT/$NAME.done"
         logs = abs(&dir.join("logs")).display(),
         cases = abs(&cases).display(),
         out = abs(out).display(),
+        exe = exe.display(),
     );
     let path = dir.join("sweep.slurm");
     std::fs::write(&path, script).map_err(|e| Error::io(&path, e))?;
