@@ -81,7 +81,7 @@ enum Command {
     },
     /// Benchmark a full fluid step on the corner (not a test).
     Bench {
-        /// Cells across the duct (3·2^k or 9·2^k: the multigrid halves down to 3 or 9 across).
+        /// Cells across the duct (3·2^k or 9·2^k: the multigrid halves, and divides 9 by 3, down to 3 across).
         #[arg(long, value_delimiter = ',', default_value = "24,48")]
         cells_across: Vec<usize>,
         #[arg(long, default_value_t = 50.0)]

@@ -523,7 +523,11 @@ pub struct Resolved {
     pub cells: usize,
     pub bounding_box_cells: usize,
     pub multigrid_levels: usize,
+    /// Spacing of the coarsest multigrid level (a).
+    pub coarsest_h: f64,
     pub memory_bytes: usize,
+    /// Of which the coarsest pressure factor (0 where the coarsest solve runs CG).
+    pub coarse_factor_bytes: usize,
     /// Δt from the CFL number with the developed-flow speed (a/U0).
     pub dt_cfl: f64,
     /// The explicit viscous limit that the implicit scheme does *not* need (for information).
@@ -634,7 +638,7 @@ impl Case {
             return Err(Error::case(
                 "numerics.cells_per_diameter",
                 cpd,
-                "one of 4, 8, 12, 16, 24, 32, 48, 64, 96, 128 (cells across the duct = 1.5 × that = 3·2^k or 9·2^k, so that the multigrid levels halve exactly down to 3 or 9 cells across)",
+                "one of 4, 8, 12, 16, 24, 32, 48, 64, 96, 128 (cells across the duct = 1.5 × that = 3·2^k or 9·2^k, so that the multigrid levels coarsen exactly, by 2 and a 9 by 3, down to 3 cells across)",
             ));
         }
         // above ≈ 1 the explicit advection goes unstable; up to 2 is accepted for stress tests
@@ -784,10 +788,15 @@ impl Case {
         let cells = geometry.cell_count();
         let (x0, x1) = geometry.x_extent();
         let bounding_box_cells = (x1 - x0) as usize * geometry.ny() * geometry.nz;
-        let levels = geometry.multigrid_hierarchy().len();
+        let hierarchy = geometry.multigrid_hierarchy();
+        let levels = hierarchy.len();
+        let coarsest_h = hierarchy.last().map_or(h, |g| g.h);
         // arrays: 7 per velocity component (u, u_old, u*, N, N_old, rhs, force) + p, ψ, div,
         // + multigrid residuals and coarse levels (≈ 1/7 extra each); faces ≈ cells
-        let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4);
+        // + the coarsest pressure level's band factor, built once (hundreds of MB where the
+        // hierarchy stops at 9 cells across, 24 and 48 cells per diameter)
+        let coarse_factor_bytes = crate::fluid::multigrid::coarsest_factor_bytes(&geometry)?;
+        let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4) + coarse_factor_bytes;
         let re_a = self.re_a();
         // developed flow: |u| + |v| + |w| ≤ 2.1 U0 (duct centreline 2.096), the wall speed gap/2
         // in the shear box
@@ -805,7 +814,9 @@ impl Case {
             cells,
             bounding_box_cells,
             multigrid_levels: levels,
+            coarsest_h,
             memory_bytes,
+            coarse_factor_bytes,
             dt_cfl,
             dt_viscous_explicit: re_a * h * h / 6.0,
         })
@@ -900,11 +911,18 @@ impl std::fmt::Display for Resolved {
         )?;
         writeln!(
             f,
-            "  multigrid levels      {} (coarsest h = {:.3} a)",
+            "  multigrid levels      {} (coarsest h = {:.3} a, {} cells across)",
             self.multigrid_levels,
-            self.h * (1 << (self.multigrid_levels - 1)) as f64
+            self.coarsest_h,
+            (3.0 / self.coarsest_h).round()
         )?;
-        writeln!(f, "  memory estimate       {:.1} MiB", self.memory_bytes as f64 / (1024.0 * 1024.0))?;
+        let mib = |b: usize| b as f64 / (1024.0 * 1024.0);
+        writeln!(
+            f,
+            "  memory estimate       {:.1} MiB (coarsest pressure factor {:.1} MiB)",
+            mib(self.memory_bytes),
+            mib(self.coarse_factor_bytes)
+        )?;
         writeln!(f, "  Re_a = Re/3           {:.6}", self.re_a)?;
         writeln!(f, "  dt (advective CFL)    {:.6} a/U0 at the developed-flow speed", self.dt_cfl)?;
         write!(f, "  dt explicit viscous   {:.3e} a/U0 (not needed: viscosity is implicit)", self.dt_viscous_explicit)

@@ -21,6 +21,11 @@ pub struct BandCholesky {
 }
 
 impl BandCholesky {
+    /// Memory of the factor's band, in bytes.
+    pub fn bytes(&self) -> usize {
+        8 * self.l.len()
+    }
+
     /// Factor the symmetric positive definite matrix given by `entries(i)` = list of
     /// (column, value) of row i (all columns, both triangles). Returns `None` if it is not
     /// positive definite or the band would exceed `max_entries`.

@@ -118,22 +118,24 @@ impl Geometry {
         }
     }
 
-    /// The grid with twice the spacing, if every row pair, range and nz halve exactly.
-    pub fn coarsen(&self) -> Option<Geometry> {
-        if !self.nz.is_multiple_of(2) || !self.rows.len().is_multiple_of(2) {
+    /// The grid with `r` times the spacing, if the rows group by `r`, every row range and nz
+    /// divide by `r` exactly.
+    pub fn coarsen_by(&self, r: usize) -> Option<Geometry> {
+        let ri = r as i32;
+        if !self.nz.is_multiple_of(r) || !self.rows.len().is_multiple_of(r) {
             return None;
         }
-        let mut rows = Vec::with_capacity(self.rows.len() / 2);
-        for pair in self.rows.chunks(2) {
-            let (a, b) = (pair[0], pair[1]);
-            if a != b || a.x0 % 2 != 0 || a.x1 % 2 != 0 {
+        let mut rows = Vec::with_capacity(self.rows.len() / r);
+        for group in self.rows.chunks(r) {
+            let a = group[0];
+            if group.iter().any(|b| *b != a) || a.x0 % ri != 0 || a.x1 % ri != 0 {
                 return None;
             }
-            rows.push(Row { x0: a.x0 / 2, x1: a.x1 / 2, outlet: a.outlet });
+            rows.push(Row { x0: a.x0 / ri, x1: a.x1 / ri, outlet: a.outlet });
         }
         Some(Geometry {
-            h: 2.0 * self.h,
-            nz: self.nz / 2,
+            h: r as f64 * self.h,
+            nz: self.nz / r,
             rows,
             periodic_y: self.periodic_y,
             inlet: self.inlet,
@@ -144,11 +146,13 @@ impl Geometry {
         })
     }
 
-    /// The multigrid levels: this grid and its exact halvings, down to the last one that keeps
-    /// at least 3 cells across (so that the coarse walls stay resolved).
+    /// The multigrid levels: this grid and its exact coarsenings — by 2 where everything
+    /// halves, else by 3 (the 9-across levels of 12, 24, 48 and 96 cells per diameter) — down
+    /// to the last one that keeps at least 3 cells across (so that the coarse walls stay
+    /// resolved).
     pub fn multigrid_hierarchy(&self) -> Vec<Geometry> {
         let mut out = vec![self.clone()];
-        while let Some(c) = out.last().and_then(Geometry::coarsen).filter(|c| c.nz >= 3) {
+        while let Some(c) = out.last().and_then(|g| g.coarsen_by(2).or_else(|| g.coarsen_by(3))).filter(|c| c.nz >= 3) {
             out.push(c);
         }
         out

@@ -339,6 +339,8 @@ impl Fluid {
             self.vel_old[a].copy_from_slice(&self.star[a]);
         }
         self.p.iter_mut().for_each(|v| *v = 0.0);
+        // the increment that projected the initial field says nothing about the first step's
+        self.psi.iter_mut().for_each(|v| *v = 0.0);
         self.dt_old = None;
     }
 
@@ -368,13 +370,21 @@ impl Fluid {
         };
         // array passes outside the multigrid: advection reads 3 and writes 3 arrays; the
         // right-hand side reads 5 and writes 1 per component plus the pressure gradient (1 + 2×3);
-        // warm start 3 per component; divergence 3 + 1, gradient 1 + 2×3, pressure update 3
+        // warm start 3 per component plus its gradient term 1 + 2×3; divergence 3 + 1, gradient 1 + 2×3, pressure update 3
         let fb = 8 * self.vel[0].len() as u64 + 8 * self.vel[1].len() as u64 + 8 * self.vel[2].len() as u64;
         let pb = 8 * self.p.len() as u64;
         let mgt = |m: &Multigrid| m.traffic;
         self.traffic = StageTraffic {
             advection: 2 * fb,
-            viscous: 6 * fb + pb + 2 * fb + 3 * fb + mgt(&self.mg[1]) + mgt(&self.mg[2]) + mgt(&self.mg[3]),
+            viscous: 6 * fb
+                + pb
+                + 2 * fb
+                + 3 * fb
+                + pb
+                + 2 * fb
+                + mgt(&self.mg[1])
+                + mgt(&self.mg[2])
+                + mgt(&self.mg[3]),
             projection: fb + pb + pb + 2 * fb + 3 * pb + mgt(&self.mg[0]),
         };
         self.last = StepStats { dt, alpha, visc, pressure };
@@ -411,16 +421,23 @@ impl Fluid {
     }
 
     /// Stage 3: `(α − Δ) u* = b` for each component, warm-started from the extrapolated
-    /// velocity; the outflow faces then copy their upstream neighbour (∂u/∂n = 0).
+    /// velocity plus the last pressure increment's gradient, `e1 u^n + e2 u^{n−1} + ∇ψ^n` (an
+    /// estimate of the provisional field u*, which carries the wall slip that the projection
+    /// removes); the outflow faces then copy their upstream neighbour (∂u/∂n = 0).
     fn viscous_solve(&mut self, alpha: f64, c: &Bdf2) -> [SolveStats; 3] {
         let mut st = [SolveStats::default(); 3];
         let tol = Tolerance { rel: self.cfg.visc_tol, abs: 0.0, max_cycles: self.cfg.max_cycles, min_cycles: 0 };
-        #[allow(clippy::needless_range_loop)] // a indexes five parallel arrays
+        let (e1, e2) = if self.dt_old.is_some() { (c.e1, c.e2) } else { (1.0, 0.0) };
         for a in 0..3 {
             let (u, uo) = (&self.vel[a], &self.vel_old[a]);
-            let (e1, e2) = if self.dt_old.is_some() { (c.e1, c.e2) } else { (1.0, 0.0) };
             self.star[a].par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, s)| *s = e1 * u[i] + e2 * uo[i]);
-            st[a] = self.mg[a + 1].solve(&mut self.star[a], &self.rhs[a], alpha, tol);
+        }
+        // the last projection removed ∇ψ^n from u*^n, and with it the wall slip that u*^n had
+        // and u*^{n+1} will have again: adding it back starts each solve next to the previous
+        // provisional field instead of the projected one (docs/performance.md, issue 21)
+        ops::add_gradient(&mac(&self.mg), &self.psi, 1.0, &mut self.star, false);
+        for (a, st) in st.iter_mut().enumerate() {
+            *st = self.mg[a + 1].solve(&mut self.star[a], &self.rhs[a], alpha, tol);
         }
         let l = self.mg[1].layout();
         let nz = l.nzv;

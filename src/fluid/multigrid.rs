@@ -12,9 +12,12 @@
 //! * Transfers, per direction: cell-type directions restrict by averaging the two children and
 //!   prolong linearly (weights 3/4, 1/4, the boundary value from the same descriptors as the
 //!   operator); face-type directions use full weighting (1/4, 1/2, 1/4) and linear interpolation.
-//! * Coarse operators are rediscretised on the coarse grid (spacing 2h). Levels stop when the
-//!   grid no longer halves exactly (3 cells across the duct for N = 3·2^k, 9 for N = 9·2^k;
-//!   a half grid also stops when its nz is odd).
+//! * Coarse operators are rediscretised on the coarse grid (spacing 2h, or 3h). A level is
+//!   halved where rows, ranges and nz allow it, else divided by 3 (the 9-across levels of
+//!   N = 9·2^k); levels stop at 3 cells across (or when neither divides). With ratio 3 the
+//!   transfers are the same kinds over three children (cell type: mean of 3, linear 2/3, 1/3;
+//!   face type: (1, 2, 3, 2, 1)/9 and linear), and the level above it smooths twice as many
+//!   sweeps ([`sweeps`]).
 //! * Coarsest level: for the pressure (α = 0, fixed operator) a banded Cholesky factor computed
 //!   once, its unknowns numbered by reverse Cuthill–McKee ([`super::band`]); for the viscous
 //!   problems conjugate gradients to 1e−12 relative (with no-slip walls across the duct their
@@ -168,72 +171,9 @@ impl Multigrid {
             return self;
         }
         let Some(l) = self.levels.last() else { return self };
-        let lay = &l.layout;
-        let (k0, k1) = lay.k_range();
-        let natural: Vec<usize> = lay.unknown.iter().flat_map(|&c| (k0..k1).map(move |k| lay.base(c) + k)).collect();
-        let mut index = vec![usize::MAX; lay.len()];
-        for (row, &s) in natural.iter().enumerate() {
-            index[s] = row;
-        }
-        let ih2 = 1.0 / (l.h * l.h);
-        // the operator's rows in the grid's numbering: (column, coefficient) of every unknown
-        let rows: Vec<Vec<(usize, f64)>> = natural
-            .iter()
-            .enumerate()
-            .map(|(row, &s)| {
-                let c = (s / lay.nzv - 1) as u32;
-                let k = s % lay.nzv;
-                let (nb, sc_in) = nb_bases(lay, c);
-                // probe the stencil: coefficient of each stored neighbour
-                let mut out = Vec::with_capacity(7);
-                let mut push = |idx: usize, w: f64| {
-                    let j = index[idx];
-                    if j != usize::MAX {
-                        out.push((j, -w * ih2));
-                    }
-                };
-                for d in 0..4 {
-                    if nb.base[d] != 0 {
-                        push(nb.base[d] + k, nb.w[d]);
-                    }
-                }
-                let base = lay.base(c);
-                let mut sc = 0.0;
-                if k > 0 {
-                    push(base + k - 1, 1.0);
-                } else {
-                    sc += lay.zselfc[0];
-                }
-                if k + 1 < lay.nzv {
-                    push(base + k + 1, 1.0);
-                } else {
-                    sc += lay.zselfc[1];
-                }
-                out.push((row, (6.0 - sc_in - sc) * ih2));
-                out
-            })
-            .collect();
-        // renumber by reverse Cuthill–McKee: the band of the grid's own order grows with the
-        // length of the outlet arm's rows, that of RCM with the cross-section only
-        let adj: Vec<Vec<usize>> =
-            rows.iter().enumerate().map(|(r, row)| row.iter().map(|&(j, _)| j).filter(|&j| j != r).collect()).collect();
-        let order = band::rcm_order(&adj);
-        let mut pos = vec![0; order.len()];
-        for (new, &old) in order.iter().enumerate() {
-            pos[old] = new;
-        }
-        let slots: Vec<usize> = order.iter().map(|&old| natural[old]).collect();
-        let singular = self.singular;
-        // row `new` of the renumbered operator; a singular (pure Neumann) one gets its first
-        // unknown pinned
-        let entries = |new: usize| -> Vec<(usize, f64)> {
-            if singular && new == 0 {
-                return vec![(0, 1.0)];
-            }
-            rows[order[new]].iter().map(|&(j, v)| (pos[j], v)).filter(|&(j, _)| !(singular && j == 0)).collect()
-        };
-        if let Some(f) = BandCholesky::factor(slots.len(), &entries, DIRECT_MAX_ENTRIES) {
-            self.direct = Some((f, slots));
+        let sys = CoarsestPressure::new(&l.layout, l.h, self.singular);
+        if let Some(f) = BandCholesky::factor(sys.slots.len(), &|new| sys.row(new), DIRECT_MAX_ENTRIES) {
+            self.direct = Some((f, sys.slots));
         }
         self
     }
@@ -325,8 +265,9 @@ impl Multigrid {
         // fine + 1 coarse, prolongation 2 fine + 1 coarse; coarsest CG ~ 8 arrays per iteration
         for (n, l) in self.levels.iter().enumerate() {
             let bytes = 8 * l.layout.len() as u64;
-            if n + 1 < nl {
-                self.traffic += bytes * (2 * 2 * (self.nu1 + self.nu2) as u64 + 3 + 1 + 2);
+            if let Some(c) = self.levels.get(n + 1) {
+                let nu = sweeps(self.nu1, l.h, c.h) + sweeps(self.nu2, l.h, c.h);
+                self.traffic += bytes * (2 * 2 * nu as u64 + 3 + 1 + 2);
             }
             if n > 0 {
                 self.traffic += 2 * bytes;
@@ -343,12 +284,12 @@ impl Multigrid {
             let f = &mut fine[lvl];
             let c = &mut coarse[0];
             let (fx, fb): (&mut [f64], &[f64]) = if lvl == 0 { (&mut *x, b) } else { (&mut f.x, &f.b) };
-            for _ in 0..self.nu1 {
+            for _ in 0..sweeps(self.nu1, f.h, c.h) {
                 rbgs(&f.layout, f.h, alpha, fx, fb, 0);
                 rbgs(&f.layout, f.h, alpha, fx, fb, 1);
             }
             residual_only(&f.layout, f.h, alpha, fx, fb, &mut f.r);
-            restrict(&f.layout, &f.r, &c.layout, &mut c.b);
+            restrict(&f.layout, &f.r, &c.layout, &mut c.b, ratio(f.h, c.h));
             c.x.iter_mut().for_each(|v| *v = 0.0);
         }
         // coarsest
@@ -363,12 +304,132 @@ impl Multigrid {
             let f = &mut fine[lvl];
             let c = &coarse[0];
             let (fx, fb): (&mut [f64], &[f64]) = if lvl == 0 { (&mut *x, b) } else { (&mut f.x, &f.b) };
-            prolong_add(&c.layout, &c.x, &f.layout, fx);
-            for _ in 0..self.nu2 {
+            prolong_add(&c.layout, &c.x, &f.layout, fx, ratio(f.h, c.h));
+            for _ in 0..sweeps(self.nu2, f.h, c.h) {
                 rbgs(&f.layout, f.h, alpha, fx, fb, 1);
                 rbgs(&f.layout, f.h, alpha, fx, fb, 0);
             }
         }
+    }
+}
+
+/// The coarsest pressure operator (α = 0) renumbered by reverse Cuthill–McKee: what
+/// [`BandCholesky`] factors once.
+struct CoarsestPressure {
+    /// The operator's rows in the grid's numbering: (column, coefficient) of every unknown.
+    rows: Vec<Vec<(usize, f64)>>,
+    /// `order[new]` = the grid-numbered row at position `new`; `pos` its inverse.
+    order: Vec<usize>,
+    pos: Vec<usize>,
+    /// Slot of each renumbered unknown.
+    slots: Vec<usize>,
+    singular: bool,
+}
+
+impl CoarsestPressure {
+    fn new(lay: &Layout, h: f64, singular: bool) -> CoarsestPressure {
+        let (k0, k1) = lay.k_range();
+        let natural: Vec<usize> = lay.unknown.iter().flat_map(|&c| (k0..k1).map(move |k| lay.base(c) + k)).collect();
+        let mut index = vec![usize::MAX; lay.len()];
+        for (row, &s) in natural.iter().enumerate() {
+            index[s] = row;
+        }
+        let ih2 = 1.0 / (h * h);
+        let rows: Vec<Vec<(usize, f64)>> = natural
+            .iter()
+            .enumerate()
+            .map(|(row, &s)| {
+                let c = (s / lay.nzv - 1) as u32;
+                let k = s % lay.nzv;
+                let (nb, sc_in) = nb_bases(lay, c);
+                // probe the stencil: coefficient of each stored neighbour
+                let mut out = Vec::with_capacity(7);
+                let mut push = |idx: usize, w: f64| {
+                    let j = index[idx];
+                    if j != usize::MAX {
+                        out.push((j, -w * ih2));
+                    }
+                };
+                for d in 0..4 {
+                    if nb.base[d] != 0 {
+                        push(nb.base[d] + k, nb.w[d]);
+                    }
+                }
+                let base = lay.base(c);
+                let mut sc = 0.0;
+                if k > 0 {
+                    push(base + k - 1, 1.0);
+                } else {
+                    sc += lay.zselfc[0];
+                }
+                if k + 1 < lay.nzv {
+                    push(base + k + 1, 1.0);
+                } else {
+                    sc += lay.zselfc[1];
+                }
+                out.push((row, (6.0 - sc_in - sc) * ih2));
+                out
+            })
+            .collect();
+        // renumber by reverse Cuthill–McKee: the band of the grid's own order grows with the
+        // length of the outlet arm's rows, that of RCM with the cross-section only
+        let adj: Vec<Vec<usize>> =
+            rows.iter().enumerate().map(|(r, row)| row.iter().map(|&(j, _)| j).filter(|&j| j != r).collect()).collect();
+        let order = band::rcm_order(&adj);
+        let mut pos = vec![0; order.len()];
+        for (new, &old) in order.iter().enumerate() {
+            pos[old] = new;
+        }
+        let slots = order.iter().map(|&old| natural[old]).collect();
+        CoarsestPressure { rows, order, pos, slots, singular }
+    }
+
+    /// Row `new` of the renumbered operator; a singular (pure Neumann) one gets its first
+    /// unknown pinned.
+    fn row(&self, new: usize) -> Vec<(usize, f64)> {
+        if self.singular && new == 0 {
+            return vec![(0, 1.0)];
+        }
+        let pinned = |j: usize| self.singular && j == 0;
+        self.rows[self.order[new]].iter().map(|&(j, v)| (self.pos[j], v)).filter(|&(j, _)| !pinned(j)).collect()
+    }
+
+    /// Bytes of its band factor, or 0 where the band is over [`DIRECT_MAX_ENTRIES`] (the
+    /// coarsest solve then runs conjugate gradients).
+    fn factor_bytes(&self) -> usize {
+        let n = self.slots.len();
+        let bw = (0..n).flat_map(|i| self.row(i).into_iter().map(move |(j, _)| i.abs_diff(j))).max().unwrap_or(0);
+        match n.checked_mul(bw + 1) {
+            Some(e) if e <= DIRECT_MAX_ENTRIES => 8 * e,
+            _ => 0,
+        }
+    }
+}
+
+/// Memory of the coarsest pressure factor of `geo`'s hierarchy, in bytes (without building
+/// the fine levels): `check`'s memory estimate and the multigrid depth reported with it.
+pub fn coarsest_factor_bytes(geo: &Geometry) -> Result<usize> {
+    let Some(g) = geo.multigrid_hierarchy().pop() else { return Ok(0) };
+    let layout = Layout::build(&g, Var::P, false)?;
+    let singular = geo.periodic_y || !geo.rows.iter().any(|r| r.outlet);
+    Ok(CoarsestPressure::new(&layout, g.h, singular).factor_bytes())
+}
+
+/// Coarsening ratio between a level of spacing `hf` and the next of spacing `hc` (2 or 3).
+fn ratio(hf: f64, hc: f64) -> i32 {
+    (hc / hf).round() as i32
+}
+
+/// Red–black sweeps before (after) the coarse correction on a level of spacing `hf` whose
+/// next level has spacing `hc`: `nu`, doubled where the next level is 3 times coarser (the
+/// coarse grid then leaves the error between wavelengths 4h and 6h to the smoother, which
+/// damps it less per sweep; measured in `converges_fast_on_each_variable`: the asymptotic
+/// rate per cycle goes from ≈ 0.24 to ≈ 0.13 with the doubled sweeps on that level).
+fn sweeps(nu: usize, hf: f64, hc: f64) -> usize {
+    if ratio(hf, hc) == 3 {
+        2 * nu
+    } else {
+        nu
     }
 }
 
@@ -612,14 +673,15 @@ pub fn rbgs(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], color: usi
         for k in z_end_slots(l) {
             if k & 1 == parity {
                 let (s, sc) = neighbours(l, &nb, base, k, get);
-                let diag = alpha + (6.0 - sc_in - sc) * ih2;
+                let inv_diag = 1.0 / (alpha + (6.0 - sc_in - sc) * ih2);
                 unsafe {
-                    *p.0.add(base + k) = (b[base + k] + s * ih2) / diag;
+                    *p.0.add(base + k) = (b[base + k] + s * ih2) * inv_diag;
                 }
             }
         }
         // the interior slots of this colour: the same arithmetic in the same order, no branch
-        let diag = alpha + (6.0 - sc_in - 0.0) * ih2;
+        // one division per column: the interior slots share the diagonal
+        let inv_diag = 1.0 / (alpha + (6.0 - sc_in - 0.0) * ih2);
         let [b0, b1, b2, b3] = nb.base;
         let [w0, w1, w2, w3] = nb.w;
         let bs = &b[base..base + nzv];
@@ -636,7 +698,7 @@ pub fn rbgs(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], color: usi
                 inplane + get(base + k - 1) + get(base + k + 1)
             };
             unsafe {
-                *p.0.add(base + k) = (bs[k] + s * ih2) / diag;
+                *p.0.add(base + k) = (bs[k] + s * ih2) * inv_diag;
             }
             k += 2;
         }
@@ -706,21 +768,25 @@ fn cg(
     it
 }
 
-/// 1D transfer weights: (fine offset from 2I, weight).
-fn restrict_weights(node: bool) -> &'static [(i32, f64)] {
-    if node {
-        &[(-1, 0.25), (0, 0.5), (1, 0.25)]
-    } else {
-        &[(0, 0.5), (1, 0.5)]
+/// 1D restriction weights for the coarsening ratio `r` (2 or 3): (fine offset from r·I,
+/// weight). Cell-type directions average the r children; face-type directions use full
+/// weighting, the transpose of linear interpolation over r (1/4, 1/2, 1/4 for r = 2;
+/// 1, 2, 3, 2, 1 over 9 for r = 3).
+fn restrict_weights(node: bool, r: i32) -> &'static [(i32, f64)] {
+    match (node, r) {
+        (true, 3) => &[(-2, 1.0 / 9.0), (-1, 2.0 / 9.0), (0, 3.0 / 9.0), (1, 2.0 / 9.0), (2, 1.0 / 9.0)],
+        (false, 3) => &[(0, 1.0 / 3.0), (1, 1.0 / 3.0), (2, 1.0 / 3.0)],
+        (true, _) => &[(-1, 0.25), (0, 0.5), (1, 0.25)],
+        (false, _) => &[(0, 0.5), (1, 0.5)],
     }
 }
 
-/// Coarse right-hand side = restriction of the fine residual.
-fn restrict(fl: &Layout, r: &[f64], cl: &Layout, cb: &mut [f64]) {
+/// Coarse right-hand side = restriction of the fine residual (coarsening ratio `ratio`).
+fn restrict(fl: &Layout, r: &[f64], cl: &Layout, cb: &mut [f64], ratio: i32) {
     let nd = fl.var.node_dir();
-    let wx = restrict_weights(nd == Some(0));
-    let wy = restrict_weights(nd == Some(1));
-    let wz = restrict_weights(nd == Some(2));
+    let wx = restrict_weights(nd == Some(0), ratio);
+    let wy = restrict_weights(nd == Some(1), ratio);
+    let wz = restrict_weights(nd == Some(2), ratio);
     let nzv_c = cl.nzv;
     let nzv_f = fl.nzv as i32;
     cb[nzv_c..].par_chunks_mut(nzv_c).zip(cl.columns.par_iter()).with_min_len(PAR_MIN).for_each(|(o, col)| {
@@ -732,7 +798,7 @@ fn restrict(fl: &Layout, r: &[f64], cl: &Layout, cb: &mut [f64]) {
         o.iter_mut().for_each(|v| *v = 0.0);
         for &(dx, ax) in wx {
             for &(dy, ay) in wy {
-                let Some(fc) = fl.col_at(2 * col.i + dx, 2 * col.j + dy) else { continue };
+                let Some(fc) = fl.col_at(ratio * col.i + dx, ratio * col.j + dy) else { continue };
                 if fl.columns[fc as usize].status != Status::Unknown {
                     continue;
                 }
@@ -741,7 +807,7 @@ fn restrict(fl: &Layout, r: &[f64], cl: &Layout, cb: &mut [f64]) {
                 for (k, ok) in o.iter_mut().enumerate().take(k1).skip(k0) {
                     let mut s = 0.0;
                     for &(dz, az) in wz {
-                        let fk = 2 * k as i32 + dz;
+                        let fk = ratio * k as i32 + dz;
                         if fk >= 0 && fk < nzv_f {
                             s += az * r[fb + fk as usize];
                         }
@@ -791,26 +857,35 @@ impl Corners {
     }
 }
 
-/// 1D prolongation: (coarse index, neighbour direction sign, main weight, neighbour weight).
+/// 1D prolongation for the coarsening ratio `r` (2 or 3), linear: (coarse index, neighbour
+/// direction sign, main weight, neighbour weight).
 #[inline(always)]
-fn prolong_1d(f: i32, node: bool) -> (i32, i32, f64, f64) {
-    let ci = f.div_euclid(2);
-    let odd = f.rem_euclid(2) == 1;
-    if node {
-        if odd {
-            (ci, 1, 0.5, 0.5)
-        } else {
-            (ci, 1, 1.0, 0.0)
-        }
-    } else if odd {
-        (ci, 1, 0.75, 0.25)
-    } else {
-        (ci, -1, 0.75, 0.25)
+fn prolong_1d(f: i32, node: bool, r: i32) -> (i32, i32, f64, f64) {
+    let ci = f.div_euclid(r);
+    let m = f.rem_euclid(r);
+    match (node, r) {
+        // faces: fine face r·I + m lies m/r of the way to coarse face I + 1
+        (true, 3) => match m {
+            0 => (ci, 1, 1.0, 0.0),
+            1 => (ci, 1, 2.0 / 3.0, 1.0 / 3.0),
+            _ => (ci, 1, 1.0 / 3.0, 2.0 / 3.0),
+        },
+        // cells: the middle child shares the coarse centre, the outer ones lie 1/3 towards
+        // the neighbour
+        (false, 3) => match m {
+            1 => (ci, 1, 1.0, 0.0),
+            0 => (ci, -1, 2.0 / 3.0, 1.0 / 3.0),
+            _ => (ci, 1, 2.0 / 3.0, 1.0 / 3.0),
+        },
+        (true, _) if m == 1 => (ci, 1, 0.5, 0.5),
+        (true, _) => (ci, 1, 1.0, 0.0),
+        (false, _) if m == 1 => (ci, 1, 0.75, 0.25),
+        (false, _) => (ci, -1, 0.75, 0.25),
     }
 }
 
 /// Fine x += interpolated coarse correction, on the fine unknown slots.
-fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64]) {
+fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64], ratio: i32) {
     let nd = fl.var.node_dir();
     let nzv_f = fl.nzv;
     let nz_c = cl.nzv as i32;
@@ -819,8 +894,8 @@ fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64]) {
         if col.status != Status::Unknown {
             return;
         }
-        let (ci, sx, wx0, wx1) = prolong_1d(col.i, nd == Some(0));
-        let (cj, sy, wy0, wy1) = prolong_1d(col.j, nd == Some(1));
+        let (ci, sx, wx0, wx1) = prolong_1d(col.i, nd == Some(0), ratio);
+        let (cj, sy, wy0, wy1) = prolong_1d(col.j, nd == Some(1), ratio);
         // coarse column containing (or at) this fine column; periodic wrap by col_at
         let Some(cc) = cl.col_at(ci, cj) else { return };
         let dx = if sx > 0 { XP } else { XM };
@@ -828,7 +903,7 @@ fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64]) {
         let w = [wx0 * wy0, wx1 * wy0, wx0 * wy1, wx1 * wy1];
         let corners = Corners::new(cl, cc, dx, dy);
         // the in-plane interpolated coarse value at coarse slot kc; the fine slots k = 2kc−1 ..
-        // 2kc+2 all read it, so each is computed once: the two needed at a time (kc and kc ± 1)
+        // 2kc+2 (ratio 2) all read it, so each is computed once: the two needed at a time (kc and kc ± 1)
         // have different parities and sit in a two-entry cache indexed by parity
         let plane = |kc: usize| {
             let a = corners.at(cx, kc);
@@ -844,7 +919,7 @@ fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64]) {
         };
         let (k0, k1) = fl.k_range();
         for (k, ok) in o.iter_mut().enumerate().take(k1).skip(k0) {
-            let (kc, sz, wz0, wz1) = prolong_1d(k as i32, nd == Some(2));
+            let (kc, sz, wz0, wz1) = prolong_1d(k as i32, nd == Some(2), ratio);
             let kn = kc + sz;
             let va = value(kc as usize);
             let vb = if wz1 == 0.0 {
@@ -953,7 +1028,7 @@ mod tests {
                         for k in (k0..k1).filter(|k| k & 1 == parity) {
                             let (s, sc) = neighbours(&l, &nb, base, k, |i| slow[i]);
                             let diag = alpha + (6.0 - sc_in - sc) * ih2;
-                            slow[base + k] = (b[base + k] + s * ih2) / diag;
+                            slow[base + k] = (b[base + k] + s * ih2) * (1.0 / diag);
                         }
                     }
                     let same = fast.iter().zip(&slow).all(|(a, b)| a.to_bits() == b.to_bits());
@@ -1026,18 +1101,39 @@ mod tests {
         }
     }
 
+    /// `check`'s estimate of the coarsest pressure factor is the factor the solver builds, on
+    /// a corner that stops at 9 cells across (24 cells per diameter, half grid) and on a
+    /// periodic duct.
+    #[test]
+    fn coarsest_factor_estimate_is_the_built_factor() {
+        let corner = crate::scene::upper_half(&crate::scene::corner_geometry(36, 6.0, 9.0)).unwrap();
+        for (g, singular) in [(corner, false), (duct(12, 24, true), true)] {
+            let mg = Multigrid::new(&g, Var::P, singular).unwrap();
+            let built = mg.direct.as_ref().map(|(f, _)| f.bytes()).unwrap_or(0);
+            assert!(built > 0);
+            assert_eq!(coarsest_factor_bytes(&g).unwrap(), built);
+        }
+    }
+
     /// The multigrid reduces the residual of a Helmholtz and of a singular Poisson problem by
-    /// a large factor per cycle, between no-slip and between free-slip x walls.
+    /// a large factor per cycle, between no-slip and between free-slip x walls, and with a
+    /// level coarsened by 3 (with an outlet and a mirror plane).
     #[test]
     fn converges_fast_on_each_variable() {
         let mut free_slip = duct(12, 24, true);
         free_slip.free_slip_x = true;
-        for (g, var) in [duct(12, 24, true), free_slip]
+        // 18 across: halved to 9, then divided by 3 (the hierarchy of 12, 24, 48 cells per
+        // diameter)
+        let mut by_three = duct(18, 36, false);
+        by_three.rows.iter_mut().for_each(|r| r.outlet = true); // an outlet face at x = 18 h
+        by_three.mirror_z = true;
+        assert_eq!(by_three.multigrid_hierarchy().iter().map(|g| g.nz).collect::<Vec<_>>(), [18, 9, 3]);
+        for (g, var) in [duct(12, 24, true), free_slip, duct(18, 36, true), by_three]
             .iter()
             .flat_map(|g| [Var::P, Var::U, Var::V, Var::W].map(|v| (g.clone(), v)))
         {
             for alpha in [0.0, 1.0, 1e4] {
-                let singular = var == Var::P && alpha == 0.0;
+                let singular = var == Var::P && alpha == 0.0 && !g.rows.iter().any(|r| r.outlet);
                 let mut mg = Multigrid::new(&g, var, singular).unwrap();
                 assert!(mg.n_levels() >= 3);
                 let l = mg.layout().clone();
