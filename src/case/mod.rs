@@ -523,8 +523,9 @@ pub struct Resolved {
     pub cells: usize,
     pub bounding_box_cells: usize,
     pub multigrid_levels: usize,
-    /// Spacing of the coarsest multigrid level (a).
+    /// Spacing (a) and cells in z of the coarsest multigrid level.
     pub coarsest_h: f64,
+    pub coarsest_nz: usize,
     pub memory_bytes: usize,
     /// Of which the coarsest pressure factor (0 where the coarsest solve runs CG).
     pub coarse_factor_bytes: usize,
@@ -790,7 +791,7 @@ impl Case {
         let bounding_box_cells = (x1 - x0) as usize * geometry.ny() * geometry.nz;
         let hierarchy = geometry.multigrid_hierarchy();
         let levels = hierarchy.len();
-        let coarsest_h = hierarchy.last().map_or(h, |g| g.h);
+        let (coarsest_h, coarsest_nz) = hierarchy.last().map_or((h, geometry.nz), |g| (g.h, g.nz));
         // arrays: 7 per velocity component (u, u_old, u*, N, N_old, rhs, force) + p, ψ, div,
         // + multigrid residuals and coarse levels (≈ 1/7 extra each); faces ≈ cells
         // + the coarsest pressure level's band factor, built once (hundreds of MB where the
@@ -815,6 +816,7 @@ impl Case {
             bounding_box_cells,
             multigrid_levels: levels,
             coarsest_h,
+            coarsest_nz,
             memory_bytes,
             coarse_factor_bytes,
             dt_cfl,
@@ -911,10 +913,8 @@ impl std::fmt::Display for Resolved {
         )?;
         writeln!(
             f,
-            "  multigrid levels      {} (coarsest h = {:.3} a, {} cells across)",
-            self.multigrid_levels,
-            self.coarsest_h,
-            (3.0 / self.coarsest_h).round()
+            "  multigrid levels      {} (coarsest h = {:.3} a, nz = {})",
+            self.multigrid_levels, self.coarsest_h, self.coarsest_nz
         )?;
         let mib = |b: usize| b as f64 / (1024.0 * 1024.0);
         writeln!(

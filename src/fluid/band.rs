@@ -20,6 +20,17 @@ pub struct BandCholesky {
     l: Vec<f64>,
 }
 
+/// Largest |i − j| over the entries (i = row index) of `rows`.
+pub fn half_bandwidth(rows: &[Vec<(usize, f64)>]) -> usize {
+    rows.iter().enumerate().flat_map(|(i, r)| r.iter().map(move |&(j, _)| i.abs_diff(j))).max().unwrap_or(0)
+}
+
+/// Entries of the band factor of an `n`-row matrix of half-bandwidth `bw`, or `None` above
+/// `max_entries` (the rule of [`BandCholesky::factor`]).
+pub fn band_entries(n: usize, bw: usize, max_entries: usize) -> Option<usize> {
+    n.checked_mul(bw + 1).filter(|&e| e <= max_entries)
+}
+
 impl BandCholesky {
     /// Memory of the factor's band, in bytes.
     pub fn bytes(&self) -> usize {
@@ -30,16 +41,9 @@ impl BandCholesky {
     /// (column, value) of row i (all columns, both triangles). Returns `None` if it is not
     /// positive definite or the band would exceed `max_entries`.
     pub fn factor(n: usize, entries: &dyn Fn(usize) -> Vec<(usize, f64)>, max_entries: usize) -> Option<BandCholesky> {
-        let mut bw = 0;
         let rows: Vec<Vec<(usize, f64)>> = (0..n).map(entries).collect();
-        for (i, r) in rows.iter().enumerate() {
-            for &(j, _) in r {
-                bw = bw.max(i.abs_diff(j));
-            }
-        }
-        if n.checked_mul(bw + 1)? > max_entries {
-            return None;
-        }
+        let bw = half_bandwidth(&rows);
+        band_entries(n, bw, max_entries)?;
         let w = bw + 1;
         let mut l = vec![0.0; n * w];
         // store lower triangle: l[i*w + (j + bw - i)] for i-bw <= j <= i

@@ -118,6 +118,12 @@ impl Geometry {
         }
     }
 
+    /// Whether the pressure Poisson problem is pure Neumann/periodic (no outlet with p = 0):
+    /// its solution is then defined up to a constant.
+    pub fn pressure_is_singular(&self) -> bool {
+        self.periodic_y || !self.rows.iter().any(|r| r.outlet)
+    }
+
     /// The grid with `r` times the spacing, if the rows group by `r`, every row range and nz
     /// divide by `r` exactly.
     pub fn coarsen_by(&self, r: usize) -> Option<Geometry> {

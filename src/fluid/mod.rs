@@ -195,7 +195,7 @@ impl Fluid {
     /// Build the solver on `geo`. `inlet` gives the inflow normal velocity at (x, z) when the
     /// geometry has an inlet; it is rescaled so that the discrete inflow equals `inlet_flux`.
     pub fn new(geo: Geometry, cfg: FluidConfig, inlet: Option<Inflow<'_>>) -> Result<Fluid> {
-        let singular = geo.periodic_y || !geo.rows.iter().any(|r| r.outlet);
+        let singular = geo.pressure_is_singular();
         let mg = [
             Multigrid::new(&geo, Var::P, singular)?,
             Multigrid::new(&geo, Var::U, false)?,

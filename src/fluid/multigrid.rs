@@ -398,11 +398,8 @@ impl CoarsestPressure {
     /// coarsest solve then runs conjugate gradients).
     fn factor_bytes(&self) -> usize {
         let n = self.slots.len();
-        let bw = (0..n).flat_map(|i| self.row(i).into_iter().map(move |(j, _)| i.abs_diff(j))).max().unwrap_or(0);
-        match n.checked_mul(bw + 1) {
-            Some(e) if e <= DIRECT_MAX_ENTRIES => 8 * e,
-            _ => 0,
-        }
+        let rows: Vec<Vec<(usize, f64)>> = (0..n).map(|i| self.row(i)).collect();
+        band::band_entries(n, band::half_bandwidth(&rows), DIRECT_MAX_ENTRIES).map_or(0, |e| 8 * e)
     }
 }
 
@@ -411,8 +408,7 @@ impl CoarsestPressure {
 pub fn coarsest_factor_bytes(geo: &Geometry) -> Result<usize> {
     let Some(g) = geo.multigrid_hierarchy().pop() else { return Ok(0) };
     let layout = Layout::build(&g, Var::P, false)?;
-    let singular = geo.periodic_y || !geo.rows.iter().any(|r| r.outlet);
-    Ok(CoarsestPressure::new(&layout, g.h, singular).factor_bytes())
+    Ok(CoarsestPressure::new(&layout, g.h, geo.pressure_is_singular()).factor_bytes())
 }
 
 /// Coarsening ratio between a level of spacing `hf` and the next of spacing `hc` (2 or 3).
@@ -1133,7 +1129,7 @@ mod tests {
             .flat_map(|g| [Var::P, Var::U, Var::V, Var::W].map(|v| (g.clone(), v)))
         {
             for alpha in [0.0, 1.0, 1e4] {
-                let singular = var == Var::P && alpha == 0.0 && !g.rows.iter().any(|r| r.outlet);
+                let singular = var == Var::P && alpha == 0.0 && g.pressure_is_singular();
                 let mut mg = Multigrid::new(&g, var, singular).unwrap();
                 assert!(mg.n_levels() >= 3);
                 let l = mg.layout().clone();
