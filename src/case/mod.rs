@@ -191,7 +191,8 @@ pub struct Numerics {
     pub dt_max: f64,
     /// max|∇·u| after each projection, in units of U0/h.
     pub div_tol: f64,
-    /// Relative residual tolerance of the implicit viscous solves.
+    /// Tolerance of the implicit viscous solves on the velocity (U0): max residual ≤
+    /// visc_tol · (α + 6/h²) ([`crate::fluid::Fluid`]).
     pub visc_tol: f64,
     pub max_cycles: u32,
     pub initial: Initial,
@@ -235,7 +236,7 @@ impl Default for Numerics {
             cfl: 0.4,
             dt_max: 0.1,
             div_tol: 1e-6,
-            visc_tol: 1e-6,
+            visc_tol: 1e-4,
             max_cycles: 50,
             initial: Initial::Developed,
             membrane_cfl: [1.0, 1.0],

@@ -24,7 +24,8 @@ pub struct FluidScalars {
     pub pressure_residual: f64,
     /// Sum of the three components' V-cycles.
     pub viscous_cycles: f64,
-    /// Largest final relative residual of the three viscous solves.
+    /// Largest final residual of the three viscous solves divided by the operator's diagonal
+    /// `α + 6/h²`: the velocity error estimate the solves stop on, in U0.
     pub viscous_residual: f64,
     /// Which limit set Δt ([`crate::sim::DtLimit::code`]); filled in by the time loop.
     pub dt_limit: f64,

@@ -64,8 +64,16 @@ use rayon::prelude::*;
 pub struct FluidConfig {
     /// Reynolds number based on the capsule radius (Re_a = Re/3).
     pub re_a: f64,
-    /// Relative residual tolerance of the viscous solves.
+    /// Tolerance of the viscous solves on the velocity, in U0: each solve stops when its
+    /// largest residual, divided by the operator's interior diagonal `α + 6/h²`, is at most
+    /// this (see [`Fluid::viscous_solve`]).
     pub visc_tol: f64,
+    /// The smallest rate of change max|∂u/∂t| (U0²/a) the run must resolve: a steady-state stop
+    /// asks for it (`stop.steady_tol`). The viscous solves then also hold the velocity to a
+    /// tenth of that rate times Δt, so that their error cannot pass for a change of the flow
+    /// (with the default `visc_tol` alone the per-step noise, ≈ visc_tol/Δt, would exceed a
+    /// steady tolerance of 1e-4 at every step).
+    pub rate_tol: Option<f64>,
     /// Target of max|∇·u| after projection, in units of U/h.
     pub div_tol: f64,
     /// Cap on V-cycles per solve.
@@ -355,7 +363,7 @@ impl Fluid {
         self.advect();
         let t1 = std::time::Instant::now();
         self.momentum_rhs(dt, &c);
-        let visc = self.viscous_solve(alpha, &c);
+        let visc = self.viscous_solve(alpha, dt, &c);
         let t2 = std::time::Instant::now();
         let pressure = self.project(alpha);
         let t3 = std::time::Instant::now();
@@ -420,13 +428,21 @@ impl Fluid {
         multigrid::add_wall_source(self.mg[2].layout(), rv);
     }
 
-    /// Stage 3: `(α − Δ) u* = b` for each component, warm-started from the extrapolated
+    /// Stage 3: `(α − Δ) u* = b` for each component, to `max|r| ≤ visc_tol · (α + 6/h²)`: the
+    /// residual divided by the diagonal is the velocity correction one more Jacobi sweep would
+    /// make, so the criterion holds the velocity to `visc_tol · U0` at every Re (tightened to
+    /// `0.1 · rate_tol · Δt` when a steady stop asks for it) — the same
+    /// meaning whether the inertial term α (high Re) or the Laplacian (Stokes limit) dominates
+    /// the operator (docs/performance.md, issue 21: a residual relative to max|b| was 20× looser
+    /// in velocity at Re 50 than at Re 0.01). Warm-started from the extrapolated
     /// velocity plus the last pressure increment's gradient, `e1 u^n + e2 u^{n−1} + ∇ψ^n` (an
     /// estimate of the provisional field u*, which carries the wall slip that the projection
     /// removes); the outflow faces then copy their upstream neighbour (∂u/∂n = 0).
-    fn viscous_solve(&mut self, alpha: f64, c: &Bdf2) -> [SolveStats; 3] {
+    fn viscous_solve(&mut self, alpha: f64, dt: f64, c: &Bdf2) -> [SolveStats; 3] {
         let mut st = [SolveStats::default(); 3];
-        let tol = Tolerance { rel: self.cfg.visc_tol, abs: 0.0, max_cycles: self.cfg.max_cycles, min_cycles: 0 };
+        let diag = alpha + 6.0 / (self.geo.h * self.geo.h);
+        let vel_tol = self.cfg.rate_tol.map_or(self.cfg.visc_tol, |r| self.cfg.visc_tol.min(0.1 * r * dt));
+        let tol = Tolerance { rel: 0.0, abs: vel_tol * diag, max_cycles: self.cfg.max_cycles, min_cycles: 0 };
         let (e1, e2) = if self.dt_old.is_some() { (c.e1, c.e2) } else { (1.0, 0.0) };
         for a in 0..3 {
             let (u, uo) = (&self.vel[a], &self.vel_old[a]);

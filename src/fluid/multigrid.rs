@@ -931,7 +931,7 @@ fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64], ratio: i32)
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::fluid::grid::Row;
 
@@ -951,7 +951,7 @@ mod tests {
 
     /// Geometries that exercise every boundary branch of the stencil: no-slip walls with the
     /// second-order closure, a mirror plane, moving z walls, free-slip x planes, an outlet.
-    fn boundary_zoo() -> Vec<(Geometry, bool)> {
+    pub(crate) fn boundary_zoo() -> Vec<(Geometry, bool)> {
         let mut out = Vec::new();
         for (n, quad) in [(8, true), (8, false), (1, false), (2, true)] {
             out.push((duct(n, 6, true), quad));
@@ -967,7 +967,7 @@ mod tests {
         out
     }
 
-    fn pseudo_random(len: usize, seed: u64) -> Vec<f64> {
+    pub(crate) fn pseudo_random(len: usize, seed: u64) -> Vec<f64> {
         let mut s = seed;
         (0..len)
             .map(|_| {

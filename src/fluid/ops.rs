@@ -92,20 +92,6 @@ impl Line {
     }
 }
 
-/// Line of values in z for a column of q (with wall images).
-#[inline(always)]
-fn zline(l: &Layout, x: &[f64], base: usize, k: usize) -> [Option<f64>; 5] {
-    let k = k as i64;
-    let q0 = x[base + k as usize];
-    [
-        zvalue(l, x, base, k - 2),
-        zvalue(l, x, base, k - 1),
-        Some(q0),
-        zvalue(l, x, base, k + 1),
-        zvalue(l, x, base, k + 2),
-    ]
-}
-
 /// Slot `kk` of a column in z, or its image beyond a wall or mirror plane (`None` where the
 /// stencil has no value: beyond the image).
 #[inline(always)]
@@ -128,6 +114,17 @@ fn zvalue(l: &Layout, x: &[f64], base: usize, kk: i64) -> Option<f64> {
     } else {
         None
     }
+}
+
+/// Flux `T q_f` through the z face between slots `kf − 1` and `kf` of a column (the face of
+/// [`flux_diff`]'s z line, computed once and shared by the two slots it separates: the same
+/// operands, so the same bits as two separate evaluations).
+#[inline(always)]
+fn z_face_flux(l: &Layout, x: &[f64], base: usize, kf: usize, t: f64) -> f64 {
+    let kf = kf as i64;
+    let lo = zvalue(l, x, base, kf - 1).unwrap_or(0.0);
+    let hi = zvalue(l, x, base, kf).unwrap_or(0.0);
+    face_flux(t, zvalue(l, x, base, kf - 2), lo, hi, zvalue(l, x, base, kf + 1))
 }
 
 /// Flux difference along one direction from a five-point line and the two transport velocities.
@@ -162,6 +159,8 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                 let vs = [m.v.base_at(i - 1, j), m.v.base_at(i, j)];
                 let vn = [m.v.base_at(i - 1, j + 1), m.v.base_at(i, j + 1)];
                 let wc = [m.w.base_at(i - 1, j), m.w.base_at(i, j)];
+                let tz = |k: usize| 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
+                let mut f_lo = z_face_flux(l, x, base, k0, tz(k0));
                 for k in k0..k1 {
                     let lx = line_x.at(x, k);
                     let q0 = x[base + k];
@@ -169,11 +168,9 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                     let tw = 0.5 * (q0 + lx[1].unwrap_or(0.0));
                     let tn = 0.5 * (v[vn[0] + k] + v[vn[1] + k]);
                     let ts = 0.5 * (v[vs[0] + k] + v[vs[1] + k]);
-                    let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
-                    let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
-                    o[k] = flux_diff(&lx, tw, te)
-                        + flux_diff(&line_y.at(x, k), ts, tn)
-                        + flux_diff(&zline(l, x, base, k), tb, tt);
+                    let f_hi = z_face_flux(l, x, base, k + 1, tz(k + 1));
+                    o[k] = flux_diff(&lx, tw, te) + flux_diff(&line_y.at(x, k), ts, tn) + (f_hi - f_lo);
+                    f_lo = f_hi;
                 }
             }
             1 => {
@@ -181,6 +178,8 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                 let uw = [m.u.base_at(i, j - 1), m.u.base_at(i, j)];
                 let ue = [m.u.base_at(i + 1, j - 1), m.u.base_at(i + 1, j)];
                 let wc = [m.w.base_at(i, j - 1), m.w.base_at(i, j)];
+                let tz = |k: usize| 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
+                let mut f_lo = z_face_flux(l, x, base, k0, tz(k0));
                 for k in k0..k1 {
                     let ly = line_y.at(x, k);
                     let q0 = x[base + k];
@@ -188,11 +187,9 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                     let ts = 0.5 * (q0 + ly[1].unwrap_or(0.0));
                     let te = 0.5 * (u[ue[0] + k] + u[ue[1] + k]);
                     let tw = 0.5 * (u[uw[0] + k] + u[uw[1] + k]);
-                    let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
-                    let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
-                    o[k] = flux_diff(&line_x.at(x, k), tw, te)
-                        + flux_diff(&ly, ts, tn)
-                        + flux_diff(&zline(l, x, base, k), tb, tt);
+                    let f_hi = z_face_flux(l, x, base, k + 1, tz(k + 1));
+                    o[k] = flux_diff(&line_x.at(x, k), tw, te) + flux_diff(&ly, ts, tn) + (f_hi - f_lo);
+                    f_lo = f_hi;
                 }
             }
             _ => {
@@ -201,18 +198,23 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                 let ue = m.u.base_at(i + 1, j);
                 let vs = m.v.base_at(i, j);
                 let vn = m.v.base_at(i, j + 1);
+                // transport through the cell face between slots k−1 and k: the cell's mean w
+                // (the slot's own value on the wall side, as the five-point line gave it)
+                let tz = |k: usize| {
+                    let q = x[base + k];
+                    0.5 * (q + zvalue(l, x, base, k as i64 - 1).unwrap_or(0.0))
+                };
+                let mut f_lo = z_face_flux(l, x, base, k0, tz(k0));
                 for k in k0..k1 {
-                    let lz = zline(l, x, base, k);
                     let q0 = x[base + k];
-                    let tt = 0.5 * (q0 + lz[3].unwrap_or(0.0));
-                    let tb = 0.5 * (q0 + lz[1].unwrap_or(0.0));
                     let te = 0.5 * (u[ue + k - 1] + u[ue + k]);
                     let tw = 0.5 * (u[uw + k - 1] + u[uw + k]);
                     let tn = 0.5 * (v[vn + k - 1] + v[vn + k]);
                     let ts = 0.5 * (v[vs + k - 1] + v[vs + k]);
-                    o[k] = flux_diff(&line_x.at(x, k), tw, te)
-                        + flux_diff(&line_y.at(x, k), ts, tn)
-                        + flux_diff(&lz, tb, tt);
+                    let tt = 0.5 * (q0 + zvalue(l, x, base, k as i64 + 1).unwrap_or(0.0));
+                    let f_hi = z_face_flux(l, x, base, k + 1, tt);
+                    o[k] = flux_diff(&line_x.at(x, k), tw, te) + flux_diff(&line_y.at(x, k), ts, tn) + (f_hi - f_lo);
+                    f_lo = f_hi;
                 }
             }
         }
@@ -301,4 +303,133 @@ pub fn add_gradient(m: &Mac, p: &[f64], s: f64, vel: &mut [Vec<f64>; 3], outlet:
             o[k] += ih * (p[b + k] - p[b + k - 1]);
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fluid::grid::Layout;
+    use crate::fluid::multigrid::tests::{boundary_zoo, pseudo_random};
+
+    /// Line of values in z for a column of q (with wall images).
+    #[inline(always)]
+    fn zline(l: &Layout, x: &[f64], base: usize, k: usize) -> [Option<f64>; 5] {
+        let k = k as i64;
+        let q0 = x[base + k as usize];
+        [
+            zvalue(l, x, base, k - 2),
+            zvalue(l, x, base, k - 1),
+            Some(q0),
+            zvalue(l, x, base, k + 1),
+            zvalue(l, x, base, k + 2),
+        ]
+    }
+
+    fn reference_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
+        let l = m.vel(a);
+        let x = &vel[a];
+        let (u, v, w) = (&vel[0], &vel[1], &vel[2]);
+        for_each_unknown_column(l, out, |c, col, o| {
+            let base = l.base(c);
+            let (i, j) = (col.i, col.j);
+            let (k0, k1) = l.k_range();
+            let (line_x, line_y) = (Line::new(l, c, XM, XP), Line::new(l, c, YM, YP));
+            match a {
+                0 => {
+                    // u at x-face (i, j): cells (i-1, j) and (i, j)
+                    let vs = [m.v.base_at(i - 1, j), m.v.base_at(i, j)];
+                    let vn = [m.v.base_at(i - 1, j + 1), m.v.base_at(i, j + 1)];
+                    let wc = [m.w.base_at(i - 1, j), m.w.base_at(i, j)];
+                    for k in k0..k1 {
+                        let lx = line_x.at(x, k);
+                        let q0 = x[base + k];
+                        let te = 0.5 * (q0 + lx[3].unwrap_or(0.0));
+                        let tw = 0.5 * (q0 + lx[1].unwrap_or(0.0));
+                        let tn = 0.5 * (v[vn[0] + k] + v[vn[1] + k]);
+                        let ts = 0.5 * (v[vs[0] + k] + v[vs[1] + k]);
+                        let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
+                        let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
+                        o[k] = flux_diff(&lx, tw, te)
+                            + flux_diff(&line_y.at(x, k), ts, tn)
+                            + flux_diff(&zline(l, x, base, k), tb, tt);
+                    }
+                }
+                1 => {
+                    // v at y-face (i, j): cells (i, j-1) and (i, j)
+                    let uw = [m.u.base_at(i, j - 1), m.u.base_at(i, j)];
+                    let ue = [m.u.base_at(i + 1, j - 1), m.u.base_at(i + 1, j)];
+                    let wc = [m.w.base_at(i, j - 1), m.w.base_at(i, j)];
+                    for k in k0..k1 {
+                        let ly = line_y.at(x, k);
+                        let q0 = x[base + k];
+                        let tn = 0.5 * (q0 + ly[3].unwrap_or(0.0));
+                        let ts = 0.5 * (q0 + ly[1].unwrap_or(0.0));
+                        let te = 0.5 * (u[ue[0] + k] + u[ue[1] + k]);
+                        let tw = 0.5 * (u[uw[0] + k] + u[uw[1] + k]);
+                        let tt = 0.5 * (w[wc[0] + k + 1] + w[wc[1] + k + 1]);
+                        let tb = 0.5 * (w[wc[0] + k] + w[wc[1] + k]);
+                        o[k] = flux_diff(&line_x.at(x, k), tw, te)
+                            + flux_diff(&ly, ts, tn)
+                            + flux_diff(&zline(l, x, base, k), tb, tt);
+                    }
+                }
+                _ => {
+                    // w at z-face k of cell column (i, j): cells k-1 and k
+                    let uw = m.u.base_at(i, j);
+                    let ue = m.u.base_at(i + 1, j);
+                    let vs = m.v.base_at(i, j);
+                    let vn = m.v.base_at(i, j + 1);
+                    for k in k0..k1 {
+                        let lz = zline(l, x, base, k);
+                        let q0 = x[base + k];
+                        let tt = 0.5 * (q0 + lz[3].unwrap_or(0.0));
+                        let tb = 0.5 * (q0 + lz[1].unwrap_or(0.0));
+                        let te = 0.5 * (u[ue + k - 1] + u[ue + k]);
+                        let tw = 0.5 * (u[uw + k - 1] + u[uw + k]);
+                        let tn = 0.5 * (v[vn + k - 1] + v[vn + k]);
+                        let ts = 0.5 * (v[vs + k - 1] + v[vs + k]);
+                        o[k] = flux_diff(&line_x.at(x, k), tw, te)
+                            + flux_diff(&line_y.at(x, k), ts, tn)
+                            + flux_diff(&lz, tb, tt);
+                    }
+                }
+            }
+            let ihh = 1.0 / m.h();
+            for v in o[k0..k1].iter_mut() {
+                *v *= ihh;
+            }
+        });
+    }
+
+    /// The advection shares each z face's flux between the two slots it separates; on every
+    /// boundary kind of the multigrid's zoo and on the corner with its mirror plane it gives
+    /// the two-evaluation reference's values bit for bit.
+    #[test]
+    fn shared_z_fluxes_match_the_reference_bit_for_bit() {
+        let mut geos: Vec<_> = boundary_zoo().into_iter().map(|(g, _)| g).collect();
+        let corner = crate::scene::corner_geometry(12, 2.0, 2.0);
+        geos.push(crate::scene::upper_half(&corner).expect("half grid"));
+        geos.push(corner);
+        for (n, g) in geos.iter().enumerate() {
+            let ls: Vec<Layout> =
+                [Var::P, Var::U, Var::V, Var::W].iter().map(|&v| Layout::build(g, v, true).expect("layout")).collect();
+            let m = Mac { p: &ls[0], u: &ls[1], v: &ls[2], w: &ls[3] };
+            let vel = [1, 2, 3].map(|a| {
+                let mut x = pseudo_random(ls[a].len(), a as u64 + 10 * n as u64);
+                x[..ls[a].nzv].iter_mut().for_each(|v| *v = 0.0); // the zero column
+                x
+            });
+            let mut fast = [1, 2, 3].map(|a| vec![0.0; ls[a].len()]);
+            let mut slow = fast.clone();
+            advection(&m, &vel, &mut fast);
+            for (a, out) in slow.iter_mut().enumerate() {
+                reference_component(&m, &vel, a, out);
+            }
+            for a in 0..3 {
+                let same = fast[a].iter().zip(&slow[a]).all(|(x, y)| x.to_bits() == y.to_bits());
+                assert!(same, "geometry {n} component {a}: shared z fluxes differ from the reference");
+            }
+            assert!(fast.iter().flatten().any(|v| *v != 0.0), "geometry {n}: nothing computed");
+        }
+    }
 }

@@ -38,7 +38,7 @@ pub const FLUID_SERIES: [(&str, &str, &str); 13] = [
     ("solver/pressure_cycles", "1", "multigrid V-cycles of the pressure solve"),
     ("solver/pressure_residual", "U0/a", "final max residual of the pressure solve (= max |div u|)"),
     ("solver/viscous_cycles", "1", "V-cycles of the three viscous solves, summed"),
-    ("solver/viscous_residual", "1", "largest final residual of the viscous solves, relative to max |rhs|"),
+    ("solver/viscous_residual", "U0", "largest final residual of the viscous solves over the diagonal α + 6/h² (their velocity error estimate)"),
 ];
 
 /// The values of [`FLUID_SERIES`], in the same order.

@@ -300,6 +300,7 @@ fn new_fluid(case: &Case) -> Result<Fluid> {
     let cfg = FluidConfig {
         re_a: case.re_a(),
         visc_tol: n.visc_tol,
+        rate_tol: case.stop.steady_tol,
         div_tol: n.div_tol,
         max_cycles: n.max_cycles,
         flux_target: periodic.then_some(flux),

@@ -187,7 +187,9 @@ fn capsule_in_shear_reaches_published_deformation() {
 #[test]
 fn study_force_weighting_stiffens_the_capsule_in_the_duct() {
     let run = |force_area: &str| {
-        let text = duct_case(0.35, 50.0, 4.0, "")
+        // on the axis to 1e-8: the solves well below the default velocity tolerance (1e-4 U0),
+        // whose red–black ordering leaves an asymmetry of its own size
+        let text = duct_case(0.35, 50.0, 4.0, "visc_tol = 1e-7")
             .replace("mesh_level = 3", &format!("mesh_level = 3\nforce_area = \"{force_area}\""));
         let (_, _, rec) = common::run(&common::case(&text));
         rec.capsule_memory.unwrap().last().unwrap().2[0]

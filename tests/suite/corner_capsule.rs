@@ -167,7 +167,10 @@ fn prerelaxed_release_continues_the_duct_run() {
     let text = corner_case("corner_prerelax_ci", 50.0, 0.15, 7.0, 6.0, 1, 0.0)
         .replace("count = 1", "count = 1\nprerelax = 1.0")
         .replace("inlet_length = 13", "inlet_length = 14")
-        .replace("[geometry]", "[geometry]\nmirror_z = true");
+        .replace("[geometry]", "[geometry]\nmirror_z = true")
+        // on the axis to 1e-9: the solves well below the default velocity tolerance (1e-4 U0),
+        // whose red–black ordering leaves an asymmetry of its own size
+        .replace("cells_per_diameter = 16", "cells_per_diameter = 16\nvisc_tol = 1e-7");
     let case = common::case(&text);
     let mut duct = prerelax::relax(&case, &mut |_| {}).unwrap();
     let dcap = &mut duct.capsules[0];

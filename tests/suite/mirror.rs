@@ -11,7 +11,7 @@ use capsule_view::scene::{corner_geometry, duct_geometry, upper_half, W};
 use capsule_view::sim::Simulation;
 
 fn cfg(re_a: f64) -> FluidConfig {
-    FluidConfig { re_a, visc_tol: 1e-10, div_tol: 1e-10, max_cycles: 100, flux_target: None }
+    FluidConfig { re_a, visc_tol: 1e-13, rate_tol: None, div_tol: 1e-10, max_cycles: 100, flux_target: None }
 }
 
 fn corner_fluid(geo: Geometry) -> Fluid {
@@ -122,6 +122,8 @@ outlet_length = 6
 mirror_z = {mirror}
 [numerics]
 cells_per_diameter = 16
+# the grids agree to 1e-7 a only with the solves far below the default velocity tolerance
+visc_tol = 1e-8
 [output]
 scalars_every = 1000
 slice_interval = 0.0
