@@ -62,6 +62,7 @@ pub mod spectrum;
 pub mod subgrid;
 
 use crate::coupling::Stencils;
+use crate::diagnostics::CapsuleScalars;
 use crate::error::{Error, Result};
 use crate::fluid::Fluid;
 use crate::membrane::juelicher::Juelicher;
@@ -119,38 +120,6 @@ pub enum ForcePart {
 pub struct Limits {
     pub max_node_speed: f64,
     pub max_volume_drift: f64,
-}
-
-/// Per-capsule scalars of one output step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct CapsuleScalars {
-    pub id: usize,
-    pub centroid: [f64; 3],
-    /// Mean node velocity.
-    pub velocity: [f64; 3],
-    pub speed: f64,
-    pub area: f64,
-    /// Reduced area A = area / (4π a²) (SPEC.md), 1 for the initial sphere.
-    pub reduced_area: f64,
-    pub volume: f64,
-    /// (V − V0)/V0.
-    pub volume_drift: f64,
-    pub sigma2_max: f64,
-    pub sigma2_mean: f64,
-    /// Taylor deformation in the y–z (shear) plane.
-    pub taylor_d: f64,
-    /// Semi-axes of the equivalent ellipsoid, descending.
-    pub axes: [f64; 3],
-    /// Nodes whose kernel crosses a wall.
-    pub near_wall: usize,
-    /// Smallest triangle angle (degrees): mesh quality.
-    pub min_angle: f64,
-    /// Smallest node-to-wall distance in grid cells (filled by the simulation, which knows the
-    /// walls; the kernel reaches 2 cells).
-    pub wall_distance: f64,
-    /// Cumulative volume added by the optional correction, relative to V0 (0 when off); the
-    /// uncorrected drift is `volume_drift − volume_correction`.
-    pub volume_correction: f64,
 }
 
 /// A capsule: mesh, current positions, forces and the cached coupling stencils.

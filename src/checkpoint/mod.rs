@@ -25,7 +25,7 @@
 
 use crate::case::Case;
 use crate::error::{Error, Result};
-use crate::sim::SimState;
+use crate::sim::observe::SimState;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;

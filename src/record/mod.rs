@@ -1,83 +1,20 @@
 //! Sinks: Rerun (file or live viewer), MCAP (scalar log), memory (tests).
 //!
-//! `record` reads `diagnostics` only, never solver internals. Entity paths and topics are all
-//! in [`paths`].
+//! `record` reads `diagnostics` only, never solver internals. It implements the time loop's
+//! output interface ([`crate::sim::observe`]): outputs depend on the simulation, never the
+//! other way round. Entity paths and topics are all in [`paths`].
 
 pub mod mcap_sink;
 pub mod paths;
 pub mod replay;
 pub mod rerun_sink;
 
-use crate::capsule::CapsuleScalars;
-use crate::diagnostics::{FluidScalars, MidPlane, SliceFields};
+use crate::diagnostics::{CapsuleScalars, FluidScalars, MidPlane};
 use crate::error::Result;
 use crate::fluid::grid::Geometry;
+use crate::sim::observe::{MeshFrame, Observer, SimState, Wants};
 use mcap_sink::McapSink;
 use rerun_sink::RerunSink;
-
-/// What the sinks of a run take; the time loop assembles nothing else.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Wants {
-    /// Fluid, capsule and pair scalar series.
-    pub scalars: bool,
-    /// Mid-plane fields (none: no slice is assembled).
-    pub slices: SliceFields,
-    /// Membrane vertices with per-vertex σ2.
-    pub meshes: bool,
-    /// Per-vertex normals with the meshes.
-    pub normals: bool,
-    /// Each membrane's section by z = 0.
-    pub outlines: bool,
-}
-
-/// What the time loop hands to its outputs.
-pub trait Observer {
-    fn wants(&self) -> Wants;
-    fn scalars(&mut self, step: u64, t: f64, s: &FluidScalars) -> Result<()>;
-    fn slice(&mut self, _step: u64, _t: f64, _plane: &MidPlane) -> Result<()> {
-        Ok(())
-    }
-    /// Per-capsule scalars, the membrane solver series ([`paths::MEMBRANE_SOLVER_SERIES`]) and
-    /// the interspacing (i, d) of each neighbour pair ([`paths::PAIR_SERIES`]).
-    fn capsules(
-        &mut self,
-        _step: u64,
-        _t: f64,
-        _s: &[CapsuleScalars],
-        _membrane: [f64; 5],
-        _pairs: &[(usize, f64)],
-    ) -> Result<()> {
-        Ok(())
-    }
-    /// A capsule has been removed at the outlet.
-    fn capsule_removed(&mut self, _step: u64, _t: f64, _id: usize) -> Result<()> {
-        Ok(())
-    }
-    /// One capsule's membrane mesh.
-    fn mesh(&mut self, _step: u64, _t: f64, _frame: &MeshFrame<'_>) -> Result<()> {
-        Ok(())
-    }
-    /// The run's state after a whole step whose outputs have all been handed over
-    /// (`--checkpoint-every`, the end of a run that checkpoints, an interrupt).
-    fn checkpoint(&mut self, _state: &crate::sim::SimState) -> Result<()> {
-        Ok(())
-    }
-}
-
-/// One capsule's membrane at one output time.
-pub struct MeshFrame<'a> {
-    pub id: usize,
-    pub triangles: &'a [[usize; 3]],
-    pub positions: &'a [nalgebra::Vector3<f64>],
-    /// Per-vertex σ2 (Gs); empty unless [`Wants::meshes`].
-    pub sigma2: &'a [f32],
-    /// Per-vertex unit outward normals; empty unless [`Wants::normals`].
-    pub normals: &'a [nalgebra::Vector3<f64>],
-    pub centroid: [f64; 3],
-    /// Section by the mid-plane z = 0: segments [x_a, y_a, x_b, y_b] (a); empty unless
-    /// [`Wants::outlines`].
-    pub outline: &'a [[f64; 4]],
-}
 
 /// The set of sinks of one run.
 #[derive(Default)]
@@ -92,7 +29,7 @@ pub struct Recorders {
     /// least the checkpoint's step).
     pub checkpoint: Option<CheckpointTarget>,
     /// Checkpoints kept in memory (tests).
-    pub checkpoint_memory: Option<Vec<crate::sim::SimState>>,
+    pub checkpoint_memory: Option<Vec<SimState>>,
     /// Flush the MCAP log and the Rerun file at least this often (wall time), so that a hard
     /// kill loses at most this much of the recordings (none: only at checkpoints and the end).
     pub flush_every: Option<std::time::Duration>,
@@ -226,7 +163,7 @@ impl Observer for Recorders {
         Ok(())
     }
 
-    fn checkpoint(&mut self, state: &crate::sim::SimState) -> Result<()> {
+    fn checkpoint(&mut self, state: &SimState) -> Result<()> {
         if let Some(mem) = self.checkpoint_memory.as_mut() {
             mem.push(state.clone());
         }

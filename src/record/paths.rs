@@ -124,7 +124,7 @@ pub fn capsule_series(id: usize, suffix: &str) -> String {
 }
 
 /// The values of [`CAPSULE_SERIES`], in the same order.
-pub fn capsule_values(s: &crate::capsule::CapsuleScalars) -> [f64; 19] {
+pub fn capsule_values(s: &crate::diagnostics::CapsuleScalars) -> [f64; 19] {
     [
         s.centroid[0],
         s.centroid[1],

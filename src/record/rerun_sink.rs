@@ -347,8 +347,8 @@ impl RerunSink {
     }
 
     /// What this sink takes from the time loop.
-    pub fn wants(&self) -> super::Wants {
-        super::Wants {
+    pub fn wants(&self) -> crate::sim::observe::Wants {
+        crate::sim::observe::Wants {
             scalars: true,
             slices: self.display.slices,
             meshes: true,
@@ -580,7 +580,7 @@ impl RerunSink {
         &mut self,
         step: u64,
         t: f64,
-        s: &[crate::capsule::CapsuleScalars],
+        s: &[crate::diagnostics::CapsuleScalars],
         membrane: [f64; 5],
         pairs: &[(usize, f64)],
     ) -> Result<()> {
@@ -671,7 +671,7 @@ impl RerunSink {
 
     /// One membrane frame: topology once (static), then vertex positions, σ2 colours and
     /// (optionally) normals; the centroid as a labelled point; the track's last block.
-    pub fn mesh(&mut self, step: u64, t: f64, f: &super::MeshFrame<'_>) -> Result<()> {
+    pub fn mesh(&mut self, step: u64, t: f64, f: &crate::sim::observe::MeshFrame<'_>) -> Result<()> {
         self.begin_capsule(f.id)?;
         let path = paths::capsule_mesh(f.id);
         if !self.tracks.contains_key(&f.id) {

@@ -41,18 +41,19 @@
 //! `numerics.membrane_limit = "heuristic"` the formulas of [`crate::capsule`]. The σ2 reported with an output step is that of step 2 (positions X^n), the shape that of
 //! X^{n+1}.
 
-use crate::capsule::{Capsule, CapsuleParams, CapsuleScalars, Limits};
+use crate::capsule::{Capsule, CapsuleParams, Limits};
 use crate::case::{Case, GeometryKind, Initial, MembraneLimit, ReleaseSpec};
-use crate::diagnostics::{self, MidPlane};
+use crate::diagnostics::{self, CapsuleScalars, MidPlane};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Status;
 use crate::fluid::{slot_position, Fluid, FluidConfig};
-use crate::record::{MeshFrame, Observer};
 use crate::scene::{profile::DuctProfile, walls::wall_distance, W};
+use observe::{MeshFrame, Observer, SimState, Wants};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
+pub mod observe;
 pub mod prerelax;
 
 /// Why a run ended.
@@ -270,24 +271,6 @@ pub struct Simulation {
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Continued from a checkpoint: the outputs of the current step were recorded before.
     resumed: bool,
-}
-
-/// Everything a run needs to continue bit for bit (checkpoints, [`crate::checkpoint`]).
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SimState {
-    pub fluid: crate::fluid::FluidState,
-    pub capsules: Vec<crate::capsule::CapsuleState>,
-    /// Capsules released so far (release protocol).
-    pub released: Option<usize>,
-    pub exits: Vec<(usize, f64)>,
-    pub next_slice: f64,
-    pub next_mesh: f64,
-    pub next_checkpoint: f64,
-    pub dt_limit: DtLimit,
-    pub dt_prev: Option<f64>,
-    pub max_near_wall: usize,
-    pub next_spectrum: f64,
-    pub spectrum_every: f64,
 }
 
 /// The fluid solver of a case (geometry, multigrid, inflow), at rest.
@@ -941,7 +924,7 @@ impl Simulation {
         obs.capsules(self.fluid.steps, self.fluid.time, &s, membrane, &pairs)
     }
 
-    fn emit_meshes(&mut self, obs: &mut dyn Observer, wants: &crate::record::Wants) -> Result<()> {
+    fn emit_meshes(&mut self, obs: &mut dyn Observer, wants: &Wants) -> Result<()> {
         let (step, t) = (self.fluid.steps, self.fluid.time);
         for c in &self.capsules {
             self.sigma_buf.clear();

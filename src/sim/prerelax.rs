@@ -15,13 +15,13 @@
 //! The primary arm's flow far from the capsule is the developed profile in both scenes, so the
 //! window's edges carry only the capsule's far-field disturbance at L/2.
 
+use super::observe::{Observer, Wants};
 use super::Simulation;
 use crate::capsule::Capsule;
 use crate::case::{Case, GeometryKind, GeometrySpec, ReleaseSpec};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Var;
 use crate::fluid::{slot_position, Fluid};
-use crate::record::Observer;
 use nalgebra::Vector3;
 
 /// The periodic duct case that pre-relaxes the capsule of corner case `case`
@@ -53,8 +53,8 @@ pub fn duct_case(case: &Case) -> Result<Case> {
 struct Discard;
 
 impl Observer for Discard {
-    fn wants(&self) -> crate::record::Wants {
-        crate::record::Wants::default()
+    fn wants(&self) -> Wants {
+        Wants::default()
     }
     fn scalars(&mut self, _: u64, _: f64, _: &crate::diagnostics::FluidScalars) -> Result<()> {
         Ok(())

@@ -37,7 +37,7 @@ position = [0.0, 2.0, 0.0]
 /// Eb·25.8/(Ca·a) (the speed an unbalanced load would drive) and a centroid drift below 1e-3 a
 /// after 100 steps.
 /// Max node speed over 100 steps of Δt 0.01 in fluid at rest, centroid drift, the last scalars.
-fn rest_run(capsule_extra: &str) -> (f64, f64, capsule_view::capsule::CapsuleScalars) {
+fn rest_run(capsule_extra: &str) -> (f64, f64, capsule_view::diagnostics::CapsuleScalars) {
     let text = duct_case(0.15, 1.0, 1.0, "initial = \"rest\"")
         .replace("mesh_level = 3", &format!("mesh_level = 3\n{capsule_extra}"));
     let case = common::case(&text);

@@ -12,7 +12,8 @@
 use crate::common;
 use capsule_view::analysis::replay;
 use capsule_view::record::mcap_sink::{read_prefix, RawMessage};
-use capsule_view::sim::{SimState, Simulation};
+use capsule_view::sim::observe::SimState;
+use capsule_view::sim::Simulation;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
