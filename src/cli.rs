@@ -151,9 +151,19 @@ enum Command {
         /// Concurrent runs (each gets cores/jobs rayon threads).
         #[arg(long, default_value_t = 1)]
         jobs: usize,
-        /// Output folder of the runs (.rrd, .mcap, .log, .done per case).
+        /// Output folder of the runs (.rrd, .mcap, .log, .ckpt, .done per case, and
+        /// sweep-summary.md).
         #[arg(long, default_value = "recordings/sweep")]
         out: PathBuf,
+        /// Simulated time between two checkpoints of each run (a/U0); an interrupted case
+        /// resumes from its latest one.
+        #[arg(long, default_value_t = 5.0)]
+        checkpoint_every: f64,
+        /// Folder of the committed results: each case that ends (complete or stopped) leaves
+        /// there its compact log (capsule and pair series, outlines: what `report` reads) and
+        /// its `.done` marker, so that `report --out DIR DIR/*.mcap` rebuilds every figure.
+        #[arg(long)]
+        results: Option<PathBuf>,
         #[command(flatten)]
         over: Overrides,
         /// Write DIR/sweep.slurm + DIR/cases.txt for a cluster instead of running here.
@@ -451,9 +461,12 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Sweep { cases, jobs, out, over, emit_slurm, slurm_cpus, slurm_time } => {
+        Command::Sweep { cases, jobs, out, checkpoint_every, results, over, emit_slurm, slurm_cpus, slurm_time } => {
             if !(1..=64).contains(&jobs) {
                 anyhow::bail!("--jobs {jobs}: allowed 1..=64");
+            }
+            if !(checkpoint_every.is_finite() && checkpoint_every > 0.0) {
+                anyhow::bail!("--checkpoint-every {checkpoint_every}: allowed a finite simulated time > 0 (a/U0)");
             }
             let list = sweep::plan(&cases, &out, &over)?;
             let exe = std::env::current_exe().context("locating the capsule-view executable")?;
@@ -462,21 +475,26 @@ fn dispatch(cli: Cli) -> Result<()> {
                 out!("wrote {} ({} array tasks) and {}", script.display(), list.len(), dir.join("cases.txt").display());
                 return Ok(());
             }
-            let results = sweep::run(&exe, &list, jobs, &over)?;
-            let mut failed = 0;
-            out!("| case | outcome |");
-            out!("|---|---|");
-            for (name, o) in &results {
-                let what = match o {
-                    sweep::Outcome::Skipped => "complete (skipped)".to_string(),
-                    sweep::Outcome::Finished { seconds } => format!("finished in {seconds:.1} s"),
-                    sweep::Outcome::Failed { code, last_line, seconds } => {
-                        failed += 1;
-                        format!("FAILED (exit {code:?}, after {seconds:.1} s): {last_line}")
-                    }
-                };
-                out!("| {name} | {what} |");
+            let start = std::time::Instant::now();
+            let results = sweep::run(&exe, &list, jobs, &over, Some(checkpoint_every), results.as_deref())?;
+            let failed = results.iter().filter(|(_, o)| matches!(o, sweep::Outcome::Failed { .. })).count();
+            let stopped = results.iter().filter(|(_, o)| o.is_stopped()).count();
+            let mut table =
+                String::from("| case | outcome | wall time, all parts [s] | peak memory [MB] |\n|---|---|---|---|\n");
+            for (job, (name, o)) in list.iter().zip(&results) {
+                let (wall, peak) = sweep::recorded_costs(job);
+                let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
+                table.push_str(&format!("| {name} | {} | {} | {} |\n", o.describe(), f(wall), f(peak)));
             }
+            table.push_str(&format!(
+                "\n{} cases: {} stopped on a limit, {failed} failed; sweep wall time {:.1} s\n",
+                results.len(),
+                stopped,
+                start.elapsed().as_secs_f64()
+            ));
+            print!("{table}");
+            let summary = out.join("sweep-summary.md");
+            std::fs::write(&summary, &table).with_context(|| format!("writing {}", summary.display()))?;
             if failed > 0 {
                 anyhow::bail!("{failed} of {} runs failed; their logs are in {}", results.len(), out.display());
             }

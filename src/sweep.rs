@@ -1,16 +1,33 @@
 //! Sweeps: many cases on this machine with a bounded number of concurrent runs, or a Slurm job
 //! array for a cluster.
 //!
-//! Each case runs as a child process `capsule-view run CASE --save OUT/<name>.rrd --plain`
-//! (plus the resolution overrides), its output in `OUT/<name>.log`; on success the child's
-//! summary is copied to `OUT/<name>.done`. A case is **complete** — and skipped by a later
-//! sweep — when its `.done` marker exists and its MCAP log reads back whole (not truncated);
-//! a run that failed or was cut short is run again. Each child gets `RAYON_NUM_THREADS =
-//! max(1, cores / jobs)` so that concurrent runs do not oversubscribe the cores.
+//! Each case runs as a child process `capsule-view run CASE --save OUT/<name>.rrd --mcap
+//! OUT/<name>.mcap --checkpoint OUT/<name>.ckpt --checkpoint-every T --plain` (plus the
+//! overrides), its output in `OUT/<name>.log`. When the child ends, `OUT/<name>.done` records
+//! the outcome on its first line and the child's summary below it:
+//!
+//! * `outcome: complete — <stop reason> …`: the run ended normally (all capsules out, t_end,
+//!   steady);
+//! * `outcome: stopped — <diagnosis>`: the run stopped itself on a numerical limit (exit 3,
+//!   [`crate::error::Error::Unstable`]); its recordings are valid up to the stop, and running
+//!   it again would stop at the same step, so it is not rerun.
+//!
+//! A case with a `.done` marker and an MCAP log that reads back whole is skipped by a later
+//! sweep. Any other case runs; if its checkpoint exists, belongs to the same case (the
+//! checkpoint's fingerprint) and lies before t_end, the run **resumes** from it (`--resume`)
+//! instead of starting again, writing `OUT/<name>.resume-<step>.{rrd,mcap}`; the resumed MCAP
+//! starts with the earlier log's messages up to the checkpoint, so when the case ends it is
+//! renamed to `OUT/<name>.mcap` and covers the whole run (the Rerun parts stay side by side).
+//! Each child gets `RAYON_NUM_THREADS = max(1, cores / jobs)` so that concurrent runs do not
+//! oversubscribe the cores. The sweep's progress bar counts work, not cases: each case weighs
+//! `cells · (t_end − t_start) / h` (steps ∝ t/h at a fixed CFL number), so the ETA holds across
+//! resolutions.
 
 use crate::analysis::replay;
 use crate::case::Case;
+use crate::checkpoint::Checkpoint;
 use crate::error::{Error, Result};
+use crate::record::mcap_sink::{self, McapSink};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -25,6 +42,7 @@ pub struct Job {
     pub mcap: PathBuf,
     pub log: PathBuf,
     pub done: PathBuf,
+    pub ckpt: PathBuf,
 }
 
 /// The command-line overrides of a case (`check`, `run`, `sweep`), handed to every run of a
@@ -117,6 +135,7 @@ pub fn plan(cases: &[PathBuf], out: &Path, over: &Overrides) -> Result<Vec<Job>>
             mcap: file("mcap"),
             log: file("log"),
             done: file("done"),
+            ckpt: file("ckpt"),
             case,
         });
     }
@@ -128,12 +147,131 @@ pub fn is_complete(job: &Job) -> bool {
     job.done.is_file() && replay::read(&job.mcap).is_ok_and(|l| !l.truncated)
 }
 
+/// The outcome line of a `.done` marker (its first line, without `outcome: `).
+pub fn recorded_outcome(job: &Job) -> String {
+    let text = std::fs::read_to_string(&job.done).unwrap_or_default();
+    let first = text.lines().next().unwrap_or("");
+    first.strip_prefix("outcome: ").unwrap_or("complete (no outcome line)").to_string()
+}
+
+/// Wall time over all parts (s) and peak memory (MB) that a case's `.done` marker records.
+pub fn recorded_costs(job: &Job) -> (Option<f64>, Option<f64>) {
+    let text = std::fs::read_to_string(&job.done).unwrap_or_default();
+    let after = |key: &str| text.lines().find_map(|l| l.split(key).nth(1)?.split_whitespace().next()?.parse().ok());
+    (after("sweep wall time"), after("peak memory"))
+}
+
+/// Where a job continues from: its checkpoint's step and time, when the checkpoint exists,
+/// belongs to this case and lies before t_end.
+pub fn resume_point(job: &Job) -> Option<(u64, f64)> {
+    if !job.ckpt.is_file() {
+        return None;
+    }
+    let c = Checkpoint::read(&job.ckpt).ok()?;
+    c.check_case(&job.case, &job.ckpt).ok()?;
+    let (steps, t) = (c.state.fluid.steps, c.state.fluid.time);
+    (t < job.case.stop.t_end * (1.0 - 1e-12)).then_some((steps, t))
+}
+
 /// Outcome of one job.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Outcome {
-    Skipped,
-    Finished { seconds: f64 },
-    Failed { code: Option<i32>, last_line: String, seconds: f64 },
+    /// Complete before this sweep: the outcome line of its `.done` marker.
+    Skipped {
+        recorded: String,
+    },
+    /// Ended normally (`stop`: the child's `done:` line); `resumed_at`: the checkpoint's step.
+    Finished {
+        seconds: f64,
+        stop: String,
+        resumed_at: Option<u64>,
+    },
+    /// Stopped itself on a numerical limit, with its diagnosis.
+    Stopped {
+        seconds: f64,
+        diagnosis: String,
+        resumed_at: Option<u64>,
+    },
+    Failed {
+        code: Option<i32>,
+        last_line: String,
+        seconds: f64,
+    },
+}
+
+impl Outcome {
+    /// Stopped on a limit, in this sweep or recorded by an earlier one.
+    pub fn is_stopped(&self) -> bool {
+        match self {
+            Outcome::Stopped { .. } => true,
+            Outcome::Skipped { recorded } => recorded.starts_with("stopped"),
+            _ => false,
+        }
+    }
+
+    /// One line for the sweep's table.
+    pub fn describe(&self) -> String {
+        let from = |r: &Option<u64>| r.map_or(String::new(), |s| format!(", resumed at step {s}"));
+        match self {
+            Outcome::Skipped { recorded } => format!("skipped, already {recorded}"),
+            Outcome::Finished { seconds, stop, resumed_at } => {
+                format!("complete — {stop} ({seconds:.1} s{})", from(resumed_at))
+            }
+            Outcome::Stopped { seconds, diagnosis, resumed_at } => {
+                format!("stopped — {diagnosis} ({seconds:.1} s{})", from(resumed_at))
+            }
+            Outcome::Failed { code, last_line, seconds } => {
+                format!("FAILED (exit {code:?}, after {seconds:.1} s): {last_line}")
+            }
+        }
+    }
+}
+
+/// Topics of the compact log a sweep's `--results` folder keeps of each case: the capsule and
+/// pair series and outlines (everything `report` reads), the capsule count and Δt. The fluid
+/// and solver diagnostics stay in the full log.
+pub fn compact_topic(topic: &str) -> bool {
+    topic.starts_with("capsule/") || topic.starts_with("pair/") || topic == "solver/capsules" || topic == "solver/dt"
+}
+
+/// Write the compact log of `src` (the [`compact_topic`] messages, the run's metadata and
+/// profile) to `dst`; returns the number of messages kept.
+pub fn compact_log(src: &Path, dst: &Path) -> Result<usize> {
+    let log = replay::read(src)?;
+    let msgs = mcap_sink::read_messages(src, |topic, _| compact_topic(topic))?;
+    let mut m = McapSink::create(dst, log.metadata.clone())?;
+    m.write_raw(&msgs)?;
+    if !log.profile.is_empty() {
+        m.metadata("capsule-view profile", log.profile.clone())?;
+    }
+    m.finish()?;
+    Ok(msgs.len())
+}
+
+/// Copy what a case left for the committed results: its compact log and its `.done` marker
+/// (the outcome, the child's summary with wall time and peak memory) into `dir`.
+pub fn publish(job: &Job, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    compact_log(&job.mcap, &dir.join(format!("{}.mcap", job.case.name)))?;
+    let done = dir.join(format!("{}.done", job.case.name));
+    std::fs::copy(&job.done, &done).map_err(|e| Error::io(&done, e))?;
+    Ok(())
+}
+
+/// Wall time of a case over all its parts (resumed runs add theirs): `<name>.wall` holds the
+/// seconds of the parts that ended, whatever their end.
+fn add_wall(job: &Job, seconds: f64) -> f64 {
+    let path = job.done.with_extension("wall");
+    let before: f64 = std::fs::read_to_string(&path).ok().and_then(|t| t.trim().parse().ok()).unwrap_or(0.0);
+    let total = before + seconds;
+    let _ = std::fs::write(&path, format!("{total:.1}\n"));
+    total
+}
+
+/// The work a job has left, in cell-steps up to a constant: `cells · (t_end − t_start) / h`.
+fn work(job: &Job, t_start: f64) -> f64 {
+    let (cells, h) = job.case.resolve().map_or((1, 1.0), |r| (r.cells, r.h));
+    cells as f64 * (job.case.stop.t_end - t_start).max(0.0) / h
 }
 
 /// Progress of one running job, parsed from the child's plain progress lines.
@@ -146,49 +284,140 @@ fn parse_progress(line: &str) -> Option<(f64, f64)> {
     Some((t, end))
 }
 
+/// Shared progress of a sweep: the work weight and the done fraction of every job, drawn on
+/// the overall bar in work units (its ETA is the work's).
+struct Progress {
+    weight: Vec<f64>,
+    done: Mutex<Vec<f64>>,
+    cases_done: std::sync::atomic::AtomicUsize,
+    bar: indicatif::ProgressBar,
+}
+
+const WORK_UNITS: f64 = 1e6;
+
+impl Progress {
+    fn set(&self, i: usize, fraction: f64) {
+        let Ok(mut d) = self.done.lock() else { return };
+        d[i] = fraction.clamp(0.0, 1.0);
+        let total: f64 = self.weight.iter().sum::<f64>().max(1e-300);
+        let pos: f64 = self.weight.iter().zip(d.iter()).map(|(w, f)| w * f).sum();
+        self.bar.set_position((WORK_UNITS * pos / total) as u64);
+    }
+    fn case_done(&self, i: usize, n: usize) {
+        self.set(i, 1.0);
+        let k = self.cases_done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        self.bar.set_message(format!("{k}/{n} cases"));
+    }
+}
+
 /// Run the jobs, at most `jobs` at a time, with one progress bar per running case and an
-/// overall bar. `exe` is the capsule-view executable.
-pub fn run(exe: &Path, list: &[Job], jobs: usize, over: &Overrides) -> Result<Vec<(String, Outcome)>> {
+/// overall bar with the sweep's ETA. `exe` is the capsule-view executable; with
+/// `checkpoint_every` every run writes a checkpoint each that many a/U0 of simulated time
+/// (none: no checkpoints, and no resume).
+pub fn run(
+    exe: &Path,
+    list: &[Job],
+    jobs: usize,
+    over: &Overrides,
+    checkpoint_every: Option<f64>,
+    results_dir: Option<&Path>,
+) -> Result<Vec<(String, Outcome)>> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / jobs.max(1)).max(1);
+    // what each job still has to do: nothing (complete), all of it, or the rest after its
+    // checkpoint
+    let starts: Vec<Option<Option<(u64, f64)>>> = list
+        .iter()
+        .map(|j| if is_complete(j) { None } else { Some(checkpoint_every.and_then(|_| resume_point(j))) })
+        .collect();
+    let weight: Vec<f64> =
+        list.iter().zip(&starts).map(|(j, st)| st.map_or(0.0, |r| work(j, r.map_or(0.0, |(_, t)| t)))).collect();
     let multi = indicatif::MultiProgress::new();
-    let total = multi.add(indicatif::ProgressBar::new(list.len() as u64));
     let style = |t: &str| {
         indicatif::ProgressStyle::with_template(t).unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
     };
-    total.set_style(style("sweep {bar:30} {pos}/{len} cases [{elapsed_precise}] {msg}"));
+    let bar = multi.add(indicatif::ProgressBar::new(WORK_UNITS as u64));
+    bar.set_style(style("sweep {bar:30} {percent:>3}% of the work, {msg} [{elapsed_precise}, eta {eta_precise}]"));
+    let progress = Progress { weight, done: Mutex::new(vec![0.0; list.len()]), cases_done: 0.into(), bar: bar.clone() };
+    progress.bar.set_message(format!("0/{} cases", list.len()));
     let queue: Arc<Mutex<std::collections::VecDeque<usize>>> = Arc::new(Mutex::new((0..list.len()).collect()));
     let results: Arc<Mutex<Vec<Option<Outcome>>>> = Arc::new(Mutex::new(vec![None; list.len()]));
     std::thread::scope(|s| {
         for _ in 0..jobs.max(1) {
-            let (queue, results, multi, total) = (queue.clone(), results.clone(), &multi, &total);
+            let (queue, results, multi, progress, starts) =
+                (queue.clone(), results.clone(), &multi, &progress, &starts);
             s.spawn(move || loop {
                 let Some(i) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { return };
                 let job = &list[i];
-                let outcome = if is_complete(job) {
-                    Outcome::Skipped
-                } else {
-                    let bar = multi.add(indicatif::ProgressBar::new(1000));
-                    bar.set_style(style("  {prefix:40} {bar:30} {msg}"));
-                    bar.set_prefix(job.case.name.clone());
-                    let o = run_one(exe, job, over, threads, &bar);
-                    bar.finish_and_clear();
-                    multi.remove(&bar);
-                    o
+                let outcome = match starts[i] {
+                    // a case completed before: its results published too, if they are missing
+                    None => match results_dir.filter(|d| !d.join(format!("{}.done", job.case.name)).is_file()) {
+                        Some(dir) => match publish(job, dir) {
+                            Ok(()) => Outcome::Skipped { recorded: recorded_outcome(job) },
+                            Err(e) => Outcome::Failed {
+                                code: None,
+                                last_line: format!("publishing the results: {e}"),
+                                seconds: 0.0,
+                            },
+                        },
+                        None => Outcome::Skipped { recorded: recorded_outcome(job) },
+                    },
+                    Some(resume) => {
+                        let case_bar = multi.add(indicatif::ProgressBar::new(1000));
+                        case_bar.set_style(style("  {prefix:40} {bar:30} {msg}"));
+                        case_bar.set_prefix(job.case.name.clone());
+                        let t0 = resume.map_or(0.0, |(_, t)| t);
+                        let span = (job.case.stop.t_end - t0).max(1e-12);
+                        let report = |t: f64, end: f64| {
+                            case_bar.set_position((1000.0 * t / end.max(1e-12)).min(1000.0) as u64);
+                            case_bar.set_message(format!("t = {t:.2} / {end}"));
+                            progress.set(i, (t - t0) / span);
+                        };
+                        let mut o = run_one(exe, job, over, threads, checkpoint_every, resume, &report);
+                        case_bar.finish_and_clear();
+                        multi.remove(&case_bar);
+                        if let (Some(dir), Outcome::Finished { .. } | Outcome::Stopped { .. }) = (results_dir, &o) {
+                            if let Err(e) = publish(job, dir) {
+                                o = Outcome::Failed {
+                                    code: None,
+                                    last_line: format!("publishing the results: {e}"),
+                                    seconds: 0.0,
+                                };
+                            }
+                        }
+                        o
+                    }
                 };
-                total.inc(1);
+                progress.case_done(i, list.len());
                 if let Ok(mut r) = results.lock() {
                     r[i] = Some(outcome);
                 }
             });
         }
     });
-    total.finish();
+    progress.bar.finish();
     let results = results.lock().map_err(|_| Error::Record("sweep: a worker panicked".into()))?.clone();
-    Ok(list.iter().zip(results).map(|(j, o)| (j.case.name.clone(), o.unwrap_or(Outcome::Skipped))).collect())
+    Ok(list
+        .iter()
+        .zip(results)
+        .map(|(j, o)| (j.case.name.clone(), o.unwrap_or(Outcome::Skipped { recorded: "unknown".into() })))
+        .collect())
 }
 
-fn run_one(exe: &Path, job: &Job, over: &Overrides, threads: usize, bar: &indicatif::ProgressBar) -> Outcome {
+/// The file of a job's resumed part (`<name>.resume-<step>.<ext>`, beside its other outputs).
+fn resumed_file(job: &Job, step: u64, ext: &str) -> PathBuf {
+    job.mcap.with_file_name(format!("{}.resume-{step:06}.{ext}", job.case.name))
+}
+
+fn run_one(
+    exe: &Path,
+    job: &Job,
+    over: &Overrides,
+    threads: usize,
+    checkpoint_every: Option<f64>,
+    resume: Option<(u64, f64)>,
+    report: &dyn Fn(f64, f64),
+) -> Outcome {
     let failed = |msg: String| Outcome::Failed { code: None, last_line: msg, seconds: 0.0 };
     if let Some(dir) = job.rrd.parent() {
         if let Err(e) = std::fs::create_dir_all(dir) {
@@ -196,20 +425,37 @@ fn run_one(exe: &Path, job: &Job, over: &Overrides, threads: usize, bar: &indica
         }
     }
     let _ = std::fs::remove_file(&job.done);
-    let mut log = match std::fs::File::create(&job.log) {
+    // a resumed part appends to the log file; a fresh run starts it again
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(resume.is_some())
+        .write(true)
+        .truncate(resume.is_none())
+        .open(&job.log);
+    let mut log = match log {
         Ok(f) => f,
-        Err(e) => return failed(format!("creating {}: {e}", job.log.display())),
+        Err(e) => return failed(format!("opening {}: {e}", job.log.display())),
+    };
+    let (rrd, mcap) = match resume {
+        Some((step, _)) => (resumed_file(job, step, "rrd"), resumed_file(job, step, "mcap")),
+        None => (job.rrd.clone(), job.mcap.clone()),
     };
     let start = std::time::Instant::now();
     let mut cmd = Command::new(exe);
-    cmd.arg("run")
-        .arg(&job.case_path)
-        .arg("--save")
-        .arg(&job.rrd)
+    cmd.arg("run").arg(&job.case_path);
+    if resume.is_some() {
+        cmd.arg("--resume").arg(&job.ckpt);
+        let _ = writeln!(log, "--- sweep: resuming from {} ---", job.ckpt.display());
+    }
+    if let Some(every) = checkpoint_every {
+        cmd.arg("--checkpoint").arg(&job.ckpt).arg("--checkpoint-every").arg(every.to_string());
+    }
+    cmd.arg("--save")
+        .arg(&rrd)
         .arg("--mcap")
-        .arg(&job.mcap)
+        .arg(&mcap)
         .arg("--plain")
-        // the sweep decided this case must run again: its old outputs are incomplete
+        // the sweep decided this case must run (again): its old outputs are incomplete
         .arg("--force")
         .args(over.args())
         .env("RAYON_NUM_THREADS", threads.to_string())
@@ -239,8 +485,7 @@ fn run_one(exe: &Path, job: &Job, over: &Overrides, threads: usize, bar: &indica
             for line in BufReader::new(err).lines().map_while(std::result::Result::ok) {
                 let _ = writeln!(log, "{line}");
                 if let Some((t, end)) = parse_progress(&line) {
-                    bar.set_position((1000.0 * t / end.max(1e-12)).min(1000.0) as u64);
-                    bar.set_message(format!("t = {t:.2} / {end}"));
+                    report(t, end);
                 }
                 if !line.trim().is_empty() {
                     last = line;
@@ -250,16 +495,56 @@ fn run_one(exe: &Path, job: &Job, over: &Overrides, threads: usize, bar: &indica
         summary = out.join().unwrap_or_default();
     });
     let _ = log.write_all(summary.as_bytes());
-    match child.wait() {
-        Ok(st) if st.success() => {
-            let seconds = start.elapsed().as_secs_f64();
-            match std::fs::write(&job.done, format!("{summary}sweep wall time {seconds:.1} s\n")) {
-                Ok(()) => Outcome::Finished { seconds },
-                Err(e) => failed(format!("writing {}: {e}", job.done.display())),
+    let seconds = start.elapsed().as_secs_f64();
+    let total_seconds = if resume.is_some() {
+        add_wall(job, seconds)
+    } else {
+        let _ = std::fs::remove_file(job.done.with_extension("wall"));
+        add_wall(job, seconds)
+    };
+    let resumed_at = resume.map(|(s, _)| s);
+    let status = match child.wait() {
+        Ok(st) => st,
+        Err(e) => return failed(format!("waiting for the run: {e}")),
+    };
+    let outcome = match status.code() {
+        Some(0) => {
+            let stop = summary.lines().find_map(|l| l.strip_prefix("done: ")).unwrap_or("done").to_string();
+            Outcome::Finished { seconds, stop, resumed_at }
+        }
+        // Error::Unstable: a diagnosed stop, final (module docs)
+        Some(3) => {
+            let diagnosis = last.trim().strip_prefix("error: ").unwrap_or(last.trim()).to_string();
+            Outcome::Stopped { seconds, diagnosis, resumed_at }
+        }
+        code => return Outcome::Failed { code, last_line: last, seconds },
+    };
+    // the resumed log covers the whole run: it becomes the case's log, and the logs of
+    // earlier resumed parts (prefixes of it) go
+    if resume.is_some() {
+        if let Err(e) = std::fs::rename(&mcap, &job.mcap) {
+            return failed(format!("renaming {} to {}: {e}", mcap.display(), job.mcap.display()));
+        }
+        let prefix = format!("{}.resume-", job.case.name);
+        if let Some(entries) = job.mcap.parent().and_then(|d| std::fs::read_dir(d).ok()) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().to_string();
+                if name.starts_with(&prefix) && name.ends_with(".mcap") {
+                    let _ = std::fs::remove_file(e.path());
+                }
             }
         }
-        Ok(st) => Outcome::Failed { code: st.code(), last_line: last, seconds: start.elapsed().as_secs_f64() },
-        Err(e) => failed(format!("waiting for the run: {e}")),
+    }
+    let line = match &outcome {
+        Outcome::Finished { stop, .. } => format!("complete — {stop}"),
+        Outcome::Stopped { diagnosis, .. } => format!("stopped — {diagnosis}"),
+        _ => String::new(),
+    };
+    let parts = if resume.is_some() { " (all parts)" } else { "" };
+    match std::fs::write(&job.done, format!("outcome: {line}\n{summary}sweep wall time {total_seconds:.1} s{parts}\n"))
+    {
+        Ok(()) => outcome,
+        Err(e) => failed(format!("writing {}: {e}", job.done.display())),
     }
 }
 

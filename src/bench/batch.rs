@@ -6,8 +6,9 @@
 //! `capsule-view run … --save DIR/<name>.rrd --mcap DIR/<name>.mcap` ([`crate::sweep`]): a
 //! child that panics or dies cannot take the batch with it, its exit code and last line say
 //! what happened, and the outputs are read back as a user would read them. Runs whose outputs
-//! are complete (`.done` + a whole MCAP) or that stopped with a diagnosis (`.stopped` + a whole
-//! MCAP) are not run again, so an interrupted batch resumes.
+//! are complete or that stopped with a diagnosis (a `.done` marker with its outcome line and a
+//! whole MCAP, or the `.stopped` marker of earlier versions) are not run again, so an
+//! interrupted batch resumes.
 
 use crate::analysis::replay::{self, Log};
 use crate::error::{Error, Result};
@@ -89,16 +90,19 @@ pub struct RunRecord {
 }
 
 impl RunRecord {
-    /// Exit code of a failed run (None: finished, skipped, or killed by a signal).
+    /// Exit code of a run that did not finish (3: stopped with a diagnosis; None: finished,
+    /// or killed by a signal).
     pub fn exit_code(&self) -> Option<i32> {
         match self.outcome {
             Outcome::Failed { code, .. } => code,
+            Outcome::Stopped { .. } => Some(3),
             _ => None,
         }
     }
 
+    /// The run did not finish: stopped with a diagnosis, or failed.
     pub fn failed(&self) -> bool {
-        matches!(self.outcome, Outcome::Failed { .. })
+        matches!(self.outcome, Outcome::Failed { .. } | Outcome::Stopped { .. })
     }
 }
 
@@ -107,8 +111,9 @@ fn number_after(text: &str, key: &str) -> Option<f64> {
     text.lines().find_map(|l| l.split(key).nth(1)?.split_whitespace().next()?.parse().ok())
 }
 
-/// The marker of a run that stopped with a diagnosis (exit 3) and left a whole MCAP: a stop is
-/// a result of a bench, not a failure to redo. Holds the error line and the wall time.
+/// The marker of earlier versions for a run that stopped with a diagnosis (exit 3) and left a
+/// whole MCAP (the sweep now records stops in `.done`): a stop is a result of a bench, not a
+/// failure to redo. Holds the error line and the wall time.
 fn stopped_marker(job: &Job) -> PathBuf {
     job.done.with_extension("stopped")
 }
@@ -120,7 +125,8 @@ fn previous_stop(job: &Job) -> Option<Outcome> {
         return None;
     }
     let last_line = text.lines().next()?.to_string();
-    Some(Outcome::Failed { code: Some(3), last_line, seconds: number_after(&text, "sweep wall time")? })
+    let diagnosis = last_line.strip_prefix("error: ").unwrap_or(&last_line).to_string();
+    Some(Outcome::Stopped { seconds: number_after(&text, "sweep wall time")?, diagnosis, resumed_at: None })
 }
 
 /// Run the planned jobs, at most `jobs` at a time, and read back what each left. Jobs that
@@ -132,7 +138,7 @@ pub fn run(jobs: &[Job], concurrent: usize) -> Result<Vec<RunRecord>> {
     for j in &todo {
         let _ = std::fs::remove_file(stopped_marker(j));
     }
-    let mut fresh = sweep::run(&exe, &todo, concurrent, &Overrides::default())?.into_iter();
+    let mut fresh = sweep::run(&exe, &todo, concurrent, &Overrides::default(), None, None)?.into_iter();
     let outcomes: Vec<(String, Outcome)> = jobs
         .iter()
         .zip(previous)
@@ -145,25 +151,30 @@ pub fn run(jobs: &[Job], concurrent: usize) -> Result<Vec<RunRecord>> {
     for (job, (name, outcome)) in jobs.iter().zip(outcomes) {
         let done = std::fs::read_to_string(&job.done).unwrap_or_default();
         let log_text = std::fs::read_to_string(&job.log).unwrap_or_default();
+        // a stop recorded by an earlier sweep reads as the stop it was
+        let outcome = match outcome {
+            Outcome::Skipped { recorded } if recorded.starts_with("stopped") => Outcome::Stopped {
+                seconds: number_after(&done, "sweep wall time").unwrap_or(0.0),
+                diagnosis: recorded.trim_start_matches("stopped — ").to_string(),
+                resumed_at: None,
+            },
+            o => o,
+        };
         let wall_seconds = match &outcome {
-            Outcome::Finished { seconds } => Some(*seconds),
-            Outcome::Failed { seconds, .. } => Some(*seconds),
-            Outcome::Skipped => number_after(&done, "sweep wall time"),
+            Outcome::Finished { seconds, .. } | Outcome::Stopped { seconds, .. } | Outcome::Failed { seconds, .. } => {
+                Some(*seconds)
+            }
+            Outcome::Skipped { .. } => number_after(&done, "sweep wall time"),
+        };
+        let error_line = |fallback: String| {
+            log_text.lines().rev().find(|l| l.starts_with("error:")).map_or(fallback, str::to_string)
         };
         let error = match &outcome {
-            Outcome::Failed { last_line, .. } => {
-                log_text.lines().rev().find(|l| l.starts_with("error:")).unwrap_or(last_line).to_string()
-            }
+            Outcome::Failed { last_line, .. } => error_line(last_line.clone()),
+            Outcome::Stopped { diagnosis, .. } => error_line(format!("error: {diagnosis}")),
             _ => String::new(),
         };
         let log = replay::read(&job.mcap).map_err(|e| e.to_string());
-        if let (Outcome::Failed { code: Some(3), seconds, .. }, Ok(l)) = (&outcome, &log) {
-            if !l.truncated {
-                let marker = stopped_marker(job);
-                let text = format!("{error}\nsweep wall time {seconds:.1} s\n");
-                std::fs::write(&marker, text).map_err(|e| Error::io(&marker, e))?;
-            }
-        }
         out.push(RunRecord {
             name,
             wall_seconds,

@@ -213,7 +213,7 @@ pub fn decode_rrd(path: &Path) -> std::result::Result<usize, String> {
 fn assess(point: Point, rec: &RunRecord) -> Row {
     let stop = parse_stop(&rec.error);
     let class = match (&rec.outcome, rec.exit_code()) {
-        (Outcome::Finished { .. } | Outcome::Skipped, _) => Class::Finished,
+        (Outcome::Finished { .. } | Outcome::Skipped { .. }, _) => Class::Finished,
         (_, Some(3)) if stop.is_some() => Class::Diagnosed,
         (_, Some(101)) => Class::Panic,
         _ => Class::Other,

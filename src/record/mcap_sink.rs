@@ -55,10 +55,16 @@ pub struct RawMessage {
 /// The capsule-view messages of the log at `path` whose step (sequence) is at most `last_step`,
 /// in file order; reads a log cut short by a hard kill up to its last whole chunk.
 pub fn read_prefix(path: &Path, last_step: u64) -> Result<Vec<RawMessage>> {
+    read_messages(path, |_, step| step <= last_step)
+}
+
+/// The capsule-view messages of the log at `path` that `keep(topic, step)` accepts, in file
+/// order (a log cut short: up to its last whole chunk).
+pub fn read_messages(path: &Path, keep: impl Fn(&str, u64) -> bool) -> Result<Vec<RawMessage>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let mut out = Vec::new();
     for_each_message(&bytes, path, |m| {
-        if u64::from(m.sequence) <= last_step {
+        if keep(m.channel.topic.trim_start_matches('/'), u64::from(m.sequence)) {
             out.push(RawMessage {
                 topic: m.channel.topic.clone(),
                 sequence: m.sequence,

@@ -284,7 +284,7 @@ fn sweep_runs_skips_and_emits_slurm() {
     let first = go();
     let s1 = String::from_utf8_lossy(&first.stdout);
     assert!(first.status.success(), "{s1}{}", String::from_utf8_lossy(&first.stderr));
-    assert_eq!(s1.matches("finished in").count(), 2, "{s1}");
+    assert_eq!(s1.matches("complete — EndTime").count(), 2, "{s1}");
     for n in ["sweep_ca0.1_a", "sweep_ca0.1_b"] {
         assert!(out_dir.join(format!("{n}.done")).is_file());
         let log = replay::read(out_dir.join(format!("{n}.mcap"))).unwrap();
@@ -294,7 +294,7 @@ fn sweep_runs_skips_and_emits_slurm() {
     let second = go();
     let s2 = String::from_utf8_lossy(&second.stdout);
     assert!(second.status.success());
-    assert_eq!(s2.matches("complete (skipped)").count(), 2, "{s2}");
+    assert_eq!(s2.matches("skipped, already complete").count(), 2, "{s2}");
     let slurm = tmp("sweep_slurm");
     let em =
         bin().arg("sweep").arg(&a).arg(&b).arg("--emit-slurm").arg(&slurm).arg("--out").arg(&out_dir).output().unwrap();
@@ -305,4 +305,99 @@ fn sweep_runs_skips_and_emits_slurm() {
     let exe = std::fs::canonicalize(env!("CARGO_BIN_EXE_capsule-view")).unwrap();
     assert!(script.contains(&format!("BIN=${{CAPSULE_VIEW:-{}}}", exe.display())), "{script}");
     assert_eq!(std::fs::read_to_string(slurm.join("cases.txt")).unwrap().lines().count(), 2);
+}
+
+/// `sweep` resumes an interrupted case from its checkpoint instead of starting it again: the
+/// first part runs to t = 0.3 with a checkpoint (as a sweep cut short leaves it), the sweep
+/// continues it to t_end = 0.6, and the case's MCAP then covers the whole run (its first
+/// samples from the first part, its last near t_end) with no resumed part's log left beside it.
+/// A case that stops itself on a limit is recorded as stopped, with its diagnosis, and not run
+/// again; the outcomes land in a table (stdout and OUT/sweep-summary.md).
+#[test]
+fn sweep_resumes_from_checkpoints_and_records_stops() {
+    let smoke = std::fs::read_to_string("cases/smoke.toml").unwrap().replace("t_end = 3.0", "t_end = 0.6");
+    let a = tmp("resume_a.toml");
+    std::fs::write(&a, smoke.replace("name = \"smoke\"", "name = \"sweep_resume_a\"")).unwrap();
+    // a capsule that moves faster than the (absurd) node speed limit: an explained stop
+    let stop = std::fs::read_to_string("cases/smoke_capsule.toml")
+        .unwrap()
+        .replace("name = \"smoke_capsule\"", "name = \"sweep_stop_b\"")
+        .replace("cells_per_diameter = 16", "cells_per_diameter = 16\nmax_node_speed = 0.2");
+    let b = tmp("stop_b.toml");
+    std::fs::write(&b, stop).unwrap();
+    let out_dir = tmp("resume_out");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let file = |n: &str, ext: &str| out_dir.join(format!("{n}.{ext}"));
+    let first = bin()
+        .arg("run")
+        .arg(&a)
+        .args(["--t-end", "0.3", "--plain", "--save"])
+        .arg(file("sweep_resume_a", "rrd"))
+        .arg("--mcap")
+        .arg(file("sweep_resume_a", "mcap"))
+        .arg("--checkpoint")
+        .arg(file("sweep_resume_a", "ckpt"))
+        .args(["--checkpoint-every", "0.1"])
+        .output()
+        .unwrap();
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    let part = replay::read(file("sweep_resume_a", "mcap")).unwrap();
+    let part_dt = part.get("solver/dt").unwrap().clone();
+    let results = tmp("resume_results");
+    let go = || {
+        bin()
+            .arg("sweep")
+            .arg(&a)
+            .arg(&b)
+            .args(["--checkpoint-every", "0.2", "--out"])
+            .arg(&out_dir)
+            .arg("--results")
+            .arg(&results)
+            .output()
+            .unwrap()
+    };
+    let sweep = go();
+    let s = String::from_utf8_lossy(&sweep.stdout);
+    assert!(sweep.status.success(), "{s}{}", String::from_utf8_lossy(&sweep.stderr));
+    let row_a = s.lines().find(|l| l.starts_with("| sweep_resume_a |")).unwrap_or_else(|| panic!("{s}"));
+    assert!(row_a.contains("complete — EndTime") && row_a.contains("resumed at step"), "{row_a}");
+    let row_b = s.lines().find(|l| l.starts_with("| sweep_stop_b |")).unwrap_or_else(|| panic!("{s}"));
+    assert!(row_b.contains("stopped — ") && row_b.contains("speed"), "{row_b}");
+    // the whole run's log: the first part's samples, then the rest up to t_end
+    let whole = replay::read(file("sweep_resume_a", "mcap")).unwrap();
+    assert!(!whole.truncated);
+    let dt = whole.get("solver/dt").unwrap();
+    assert_eq!(dt.t[..part_dt.t.len()], part_dt.t[..], "the first part's samples come first");
+    assert!(*dt.t.last().unwrap() > 0.6 - 0.05 && dt.t.len() > part_dt.t.len() + 3, "{:?}", dt.t.last());
+    let left: Vec<String> = std::fs::read_dir(&out_dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".resume-") && n.ends_with(".mcap"))
+        .collect();
+    assert!(left.is_empty(), "resumed parts' logs left: {left:?}");
+    let done = std::fs::read_to_string(file("sweep_resume_a", "done")).unwrap();
+    assert!(done.starts_with("outcome: complete — EndTime"), "{done}");
+    let stopped = std::fs::read_to_string(file("sweep_stop_b", "done")).unwrap();
+    assert!(stopped.starts_with("outcome: stopped — "), "{stopped}");
+    let table = std::fs::read_to_string(out_dir.join("sweep-summary.md")).unwrap();
+    assert!(
+        table.contains("| sweep_stop_b | stopped — ") && table.contains("1 stopped on a limit, 0 failed"),
+        "{table}"
+    );
+    // the committed results: compact logs (capsule series and Δt, no fluid diagnostics) and the
+    // markers
+    let compact = replay::read(results.join("sweep_stop_b.mcap")).unwrap();
+    assert!(compact.get("capsule/0/speed").is_ok() && compact.get("solver/capsules").is_ok());
+    assert!(compact.metadata.get("case").is_some_and(|c| c == "sweep_stop_b"));
+    let compact_a = replay::read(results.join("sweep_resume_a.mcap")).unwrap();
+    assert_eq!(compact_a.get("solver/dt").unwrap().t, dt.t, "the compact log keeps every Δt sample");
+    assert!(whole.get("fluid/max_speed").is_ok() && compact_a.get("fluid/max_speed").is_err());
+    assert!(std::fs::read_to_string(results.join("sweep_resume_a.done")).unwrap().starts_with("outcome: complete"));
+    // a second sweep runs neither again
+    let again = go();
+    let s2 = String::from_utf8_lossy(&again.stdout);
+    assert!(again.status.success());
+    assert_eq!(s2.matches("skipped, already").count(), 2, "{s2}");
+    assert!(s2.contains("skipped, already stopped — "), "{s2}");
 }
