@@ -13,10 +13,11 @@ use capsule_view::bench;
 use capsule_view::case::Case;
 use capsule_view::checkpoint::Checkpoint;
 use capsule_view::error::Error;
-use capsule_view::record::mcap_sink::{self, McapSink};
+use capsule_view::record::mcap_sink::McapSink;
 use capsule_view::record::rerun_sink::{Display, RerunSink, Target};
 use capsule_view::record::CheckpointTarget;
 use capsule_view::record::Recorders;
+use capsule_view::scalar_log;
 use capsule_view::sim::{Profile, Progress, Simulation, StopReason};
 use capsule_view::sweep::{self, Overrides};
 use clap::{Args, Parser, Subcommand};
@@ -471,7 +472,14 @@ fn dispatch(cli: Cli) -> Result<()> {
             let list = sweep::plan(&cases, &out, &over)?;
             let exe = std::env::current_exe().context("locating the capsule-view executable")?;
             if let Some(dir) = emit_slurm {
-                let script = sweep::emit_slurm(&exe, &dir, &list, &out, &over, slurm_cpus, &slurm_time)?;
+                let script = sweep::emit_slurm(
+                    &exe,
+                    &dir,
+                    &list,
+                    &out,
+                    &over,
+                    &sweep::SlurmOptions { cpus: slurm_cpus, time: slurm_time, checkpoint_every, results },
+                )?;
                 out!("wrote {} ({} array tasks) and {}", script.display(), list.len(), dir.join("cases.txt").display());
                 return Ok(());
             }
@@ -1045,7 +1053,7 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
     if let (Some((_, c)), Some(_)) = (&resumed, &mcap_path) {
         match c.mcap.as_ref().map(PathBuf::from) {
             Some(old) if old.exists() => {
-                prefix = Some((old.clone(), mcap_sink::read_prefix(&old, c.state.fluid.steps)?))
+                prefix = Some((old.clone(), scalar_log::read_prefix(&old, c.state.fluid.steps)?))
             }
             Some(old) => eprintln!(
                 "warning: the log of the first part ({}) is gone; the new log starts at step {}",

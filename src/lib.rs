@@ -39,18 +39,21 @@
 //! * [`capsule`] — one capsule in the flow: forces, node advection, Δt limits, health checks,
 //!   shape diagnostics.
 //! * [`scene`] — duct, corner and shear-box geometries, the exact duct profile, wall surfaces.
-//! * [`sim`] — the time loop.
+//! * [`sim`] — the time loop; [`sim::observe`] is its output interface and checkpointed state.
 //! * [`checkpoint`] — the run state in a versioned, checksummed file (resume).
-//! * [`diagnostics`] — pure functions of the state (scalars, the mid-plane slice).
+//! * [`diagnostics`] — pure functions of the state (fluid and capsule scalars, the mid-plane
+//!   slice).
 //! * [`record`] — Rerun and MCAP sinks; all paths and topics in [`record::paths`].
+//! * [`scalar_log`] — the MCAP format of the scalar series (writer and readers share it).
 //! * [`analysis`] — MCAP replay, passage metrics, run summaries and report plots.
-//! * [`sweep`] — many runs as child processes (bounded concurrency, skip complete ones) or a
-//!   Slurm job array.
+//! * [`sweep`] — many runs as child processes (bounded concurrency, skip complete ones, resume
+//!   interrupted ones from their checkpoints) or a Slurm job array.
 //! * [`bench`] — the step benchmark.
 //!
 //! Dependency rules: `fluid`, `membrane`, `scene` import nothing from `sim` or `record`;
-//! `membrane` knows nothing of the grid; `record` reads `diagnostics` and plain capsule scalars,
-//! never solver internals.
+//! `membrane` knows nothing of the grid; `sim` imports neither `record` nor `checkpoint` (they
+//! implement and read [`sim::observe`]); `record` reads `diagnostics`, never solver internals,
+//! and `analysis` never imports `record`.
 
 pub mod analysis;
 pub mod bench;
@@ -63,6 +66,7 @@ pub mod error;
 pub mod fluid;
 pub mod membrane;
 pub mod record;
+pub mod scalar_log;
 pub mod scene;
 pub mod sim;
 pub mod sweep;

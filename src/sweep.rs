@@ -27,7 +27,8 @@ use crate::analysis::replay;
 use crate::case::Case;
 use crate::checkpoint::Checkpoint;
 use crate::error::{Error, Result};
-use crate::record::mcap_sink::{self, McapSink};
+use crate::record::mcap_sink::McapSink;
+use crate::scalar_log;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -238,7 +239,7 @@ pub fn compact_topic(topic: &str) -> bool {
 /// profile) to `dst`; returns the number of messages kept.
 pub fn compact_log(src: &Path, dst: &Path) -> Result<usize> {
     let log = replay::read(src)?;
-    let msgs = mcap_sink::read_messages(src, |topic, _| compact_topic(topic))?;
+    let msgs = scalar_log::read_messages(src, |topic, _| compact_topic(topic))?;
     let mut m = McapSink::create(dst, log.metadata.clone())?;
     m.write_raw(&msgs)?;
     if !log.profile.is_empty() {
@@ -548,18 +549,30 @@ fn run_one(
     }
 }
 
+/// What a Slurm array task gets besides the cases: CPUs and time limit per task, and the
+/// sweep's checkpoint interval and results folder.
+pub struct SlurmOptions {
+    pub cpus: usize,
+    pub time: String,
+    pub checkpoint_every: f64,
+    pub results: Option<PathBuf>,
+}
+
 /// Write a Slurm job array for the sweep into `dir`: `cases.txt` (one case per line, absolute
 /// paths), `sweep.slurm` (one array task per case) and a `logs/` folder. Memory per task from
-/// the largest case's estimate (+50 %, at least 2 GiB).
+/// the largest case's estimate (+50 %, at least 2 GiB). Each task is a sweep of its one case,
+/// so a cluster run follows the same rules as a local one: a complete or stopped case is
+/// skipped, an interrupted one (a task past its time limit) resumes from its checkpoint when
+/// the array is submitted again.
 pub fn emit_slurm(
     exe: &Path,
     dir: &Path,
     list: &[Job],
     out: &Path,
     over: &Overrides,
-    cpus: usize,
-    time: &str,
+    o: &SlurmOptions,
 ) -> Result<PathBuf> {
+    let SlurmOptions { cpus, time, checkpoint_every, results } = o;
     std::fs::create_dir_all(dir.join("logs")).map_err(|e| Error::io(dir, e))?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
@@ -573,7 +586,13 @@ pub fn emit_slurm(
     let cases = dir.join("cases.txt");
     std::fs::write(&cases, lines).map_err(|e| Error::io(&cases, e))?;
     let mem_gib = ((mem as f64 * 1.5) / (1u64 << 30) as f64).ceil().max(2.0) as usize;
-    let over_args = over.args().join(" ");
+    let mut over_args = over.args();
+    over_args.extend(["--checkpoint-every".to_string(), checkpoint_every.to_string()]);
+    if let Some(r) = results {
+        std::fs::create_dir_all(r).map_err(|e| Error::io(r, e))?;
+        over_args.extend(["--results".to_string(), abs(r).display().to_string()]);
+    }
+    let over_args = over_args.join(" ");
     // the binary that writes the script runs it (a cluster node need not have `capsule-view` on
     // PATH); CAPSULE_VIEW overrides it at submission
     let exe = exe.canonicalize().unwrap_or_else(|_| exe.to_path_buf());
@@ -595,10 +614,9 @@ mkdir -p "$OUT"
 export RAYON_NUM_THREADS=${{SLURM_CPUS_PER_TASK}}
 # the binary that wrote this script; set CAPSULE_VIEW to use another
 BIN=${{CAPSULE_VIEW:-{exe}}}
-# skip a case whose outputs are complete (same rule as the local sweep)
-if [ -f "$OUT/$NAME.done" ]; then echo "complete: $NAME"; exit 0; fi
-"$BIN" run "$CASE" --save "$OUT/$NAME.rrd" --mcap "$OUT/$NAME.mcap" --plain {over_args} > "$OUT/$NAME.summary"
-mv "$OUT/$NAME.summary" "$OUT/$NAME.done"
+# a sweep of this one case: skipped when complete or stopped, resumed from its checkpoint
+# when a previous task was cut short (submit the array again), run otherwise
+"$BIN" sweep "$CASE" --out "$OUT" {over_args}
 "#,
         n = list.len(),
         script_path = abs(dir).join("sweep.slurm").display(),

@@ -1,7 +1,7 @@
-//! Read an MCAP scalar log (as written by [`crate::record::mcap_sink`]) back into series.
+//! Read an MCAP scalar log (format: [`crate::scalar_log`]) back into series.
 
 use crate::error::{Error, Result};
-use crate::record::mcap_sink::{decode_f64ma, for_each_message};
+use crate::scalar_log::{decode_f64ma, for_each_message};
 use std::collections::BTreeMap;
 use std::path::Path;
 

@@ -11,7 +11,7 @@
 
 use crate::common;
 use capsule_view::analysis::replay;
-use capsule_view::record::mcap_sink::{read_prefix, RawMessage};
+use capsule_view::scalar_log::{read_prefix, RawMessage};
 use capsule_view::sim::observe::SimState;
 use capsule_view::sim::Simulation;
 use std::path::{Path, PathBuf};

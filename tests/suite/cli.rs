@@ -300,7 +300,8 @@ fn sweep_runs_skips_and_emits_slurm() {
         bin().arg("sweep").arg(&a).arg(&b).arg("--emit-slurm").arg(&slurm).arg("--out").arg(&out_dir).output().unwrap();
     assert!(em.status.success(), "{}", String::from_utf8_lossy(&em.stderr));
     let script = std::fs::read_to_string(slurm.join("sweep.slurm")).unwrap();
-    assert!(script.contains("#SBATCH --array=1-2") && script.contains("\"$BIN\" run \"$CASE\""), "{script}");
+    assert!(script.contains("#SBATCH --array=1-2") && script.contains("\"$BIN\" sweep \"$CASE\" --out"), "{script}");
+    assert!(script.contains("--checkpoint-every 5"), "{script}");
     // the script names the binary that wrote it, so a node without capsule-view on PATH runs it
     let exe = std::fs::canonicalize(env!("CARGO_BIN_EXE_capsule-view")).unwrap();
     assert!(script.contains(&format!("BIN=${{CAPSULE_VIEW:-{}}}", exe.display())), "{script}");
