@@ -155,11 +155,15 @@ pub fn recorded_outcome(job: &Job) -> String {
     first.strip_prefix("outcome: ").unwrap_or("complete (no outcome line)").to_string()
 }
 
+/// A number after `key` on a line of `text` ("peak memory           123 MB").
+pub fn number_after(text: &str, key: &str) -> Option<f64> {
+    text.lines().find_map(|l| l.split(key).nth(1)?.split_whitespace().next()?.parse().ok())
+}
+
 /// Wall time over all parts (s) and peak memory (MB) that a case's `.done` marker records.
 pub fn recorded_costs(job: &Job) -> (Option<f64>, Option<f64>) {
     let text = std::fs::read_to_string(&job.done).unwrap_or_default();
-    let after = |key: &str| text.lines().find_map(|l| l.split(key).nth(1)?.split_whitespace().next()?.parse().ok());
-    (after("sweep wall time"), after("peak memory"))
+    (number_after(&text, "sweep wall time"), number_after(&text, "peak memory"))
 }
 
 /// Where a job continues from: its checkpoint's step and time, when the checkpoint exists,
@@ -200,26 +204,37 @@ pub enum Outcome {
     },
 }
 
+/// The diagnosis of a stop in a `.done` marker's outcome line ([`Outcome::outcome_line`]).
+pub fn stopped_diagnosis(recorded: &str) -> Option<&str> {
+    recorded.strip_prefix("stopped — ")
+}
+
 impl Outcome {
     /// Stopped on a limit, in this sweep or recorded by an earlier one.
     pub fn is_stopped(&self) -> bool {
         match self {
             Outcome::Stopped { .. } => true,
-            Outcome::Skipped { recorded } => recorded.starts_with("stopped"),
+            Outcome::Skipped { recorded } => stopped_diagnosis(recorded).is_some(),
             _ => false,
+        }
+    }
+
+    /// The outcome line a `.done` marker records (after `outcome: `) for a case that ended.
+    fn outcome_line(&self) -> Option<String> {
+        match self {
+            Outcome::Finished { stop, .. } => Some(format!("complete — {stop}")),
+            Outcome::Stopped { diagnosis, .. } => Some(format!("stopped — {diagnosis}")),
+            _ => None,
         }
     }
 
     /// One line for the sweep's table.
     pub fn describe(&self) -> String {
-        let from = |r: &Option<u64>| r.map_or(String::new(), |s| format!(", resumed at step {s}"));
         match self {
             Outcome::Skipped { recorded } => format!("skipped, already {recorded}"),
-            Outcome::Finished { seconds, stop, resumed_at } => {
-                format!("complete — {stop} ({seconds:.1} s{})", from(resumed_at))
-            }
-            Outcome::Stopped { seconds, diagnosis, resumed_at } => {
-                format!("stopped — {diagnosis} ({seconds:.1} s{})", from(resumed_at))
+            Outcome::Finished { seconds, resumed_at, .. } | Outcome::Stopped { seconds, resumed_at, .. } => {
+                let from = resumed_at.map_or(String::new(), |s| format!(", resumed at step {s}"));
+                format!("{} ({seconds:.1} s{from})", self.outcome_line().unwrap_or_default())
             }
             Outcome::Failed { code, last_line, seconds } => {
                 format!("FAILED (exit {code:?}, after {seconds:.1} s): {last_line}")
@@ -350,19 +365,8 @@ pub fn run(
             s.spawn(move || loop {
                 let Some(i) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { return };
                 let job = &list[i];
-                let outcome = match starts[i] {
-                    // a case completed before: its results published too, if they are missing
-                    None => match results_dir.filter(|d| !d.join(format!("{}.done", job.case.name)).is_file()) {
-                        Some(dir) => match publish(job, dir) {
-                            Ok(()) => Outcome::Skipped { recorded: recorded_outcome(job) },
-                            Err(e) => Outcome::Failed {
-                                code: None,
-                                last_line: format!("publishing the results: {e}"),
-                                seconds: 0.0,
-                            },
-                        },
-                        None => Outcome::Skipped { recorded: recorded_outcome(job) },
-                    },
+                let mut outcome = match starts[i] {
+                    None => Outcome::Skipped { recorded: recorded_outcome(job) },
                     Some(resume) => {
                         let case_bar = multi.add(indicatif::ProgressBar::new(1000));
                         case_bar.set_style(style("  {prefix:40} {bar:30} {msg}"));
@@ -374,21 +378,25 @@ pub fn run(
                             case_bar.set_message(format!("t = {t:.2} / {end}"));
                             progress.set(i, (t - t0) / span);
                         };
-                        let mut o = run_one(exe, job, over, threads, checkpoint_every, resume, &report);
+                        let o = run_one(exe, job, over, threads, checkpoint_every, resume, &report);
                         case_bar.finish_and_clear();
                         multi.remove(&case_bar);
-                        if let (Some(dir), Outcome::Finished { .. } | Outcome::Stopped { .. }) = (results_dir, &o) {
-                            if let Err(e) = publish(job, dir) {
-                                o = Outcome::Failed {
-                                    code: None,
-                                    last_line: format!("publishing the results: {e}"),
-                                    seconds: 0.0,
-                                };
-                            }
-                        }
                         o
                     }
                 };
+                // a case that ended publishes its results; one that ended before, if they are
+                // missing
+                let publish_to = match &outcome {
+                    Outcome::Finished { .. } | Outcome::Stopped { .. } => results_dir,
+                    Outcome::Skipped { .. } => {
+                        results_dir.filter(|d| !d.join(format!("{}.done", job.case.name)).is_file())
+                    }
+                    Outcome::Failed { .. } => None,
+                };
+                if let Some(Err(e)) = publish_to.map(|dir| publish(job, dir)) {
+                    let last_line = format!("publishing the results: {e}");
+                    outcome = Outcome::Failed { code: None, last_line, seconds: 0.0 };
+                }
                 progress.case_done(i, list.len());
                 if let Ok(mut r) = results.lock() {
                     r[i] = Some(outcome);
@@ -497,12 +505,10 @@ fn run_one(
     });
     let _ = log.write_all(summary.as_bytes());
     let seconds = start.elapsed().as_secs_f64();
-    let total_seconds = if resume.is_some() {
-        add_wall(job, seconds)
-    } else {
+    if resume.is_none() {
         let _ = std::fs::remove_file(job.done.with_extension("wall"));
-        add_wall(job, seconds)
-    };
+    }
+    let total_seconds = add_wall(job, seconds);
     let resumed_at = resume.map(|(s, _)| s);
     let status = match child.wait() {
         Ok(st) => st,
@@ -536,11 +542,7 @@ fn run_one(
             }
         }
     }
-    let line = match &outcome {
-        Outcome::Finished { stop, .. } => format!("complete — {stop}"),
-        Outcome::Stopped { diagnosis, .. } => format!("stopped — {diagnosis}"),
-        _ => String::new(),
-    };
+    let line = outcome.outcome_line().unwrap_or_default();
     let parts = if resume.is_some() { " (all parts)" } else { "" };
     match std::fs::write(&job.done, format!("outcome: {line}\n{summary}sweep wall time {total_seconds:.1} s{parts}\n"))
     {

@@ -12,7 +12,7 @@
 
 use crate::analysis::replay::{self, Log};
 use crate::error::{Error, Result};
-use crate::sweep::{self, Job, Outcome, Overrides};
+use crate::sweep::{self, number_after, stopped_diagnosis, Job, Outcome, Overrides};
 use std::path::{Path, PathBuf};
 
 /// Replace (or create) the field at a dotted `path` ("numerics.cfl") of a case table.
@@ -106,11 +106,6 @@ impl RunRecord {
     }
 }
 
-/// A number after `key` on a line of `text` ("peak memory           123 MB").
-fn number_after(text: &str, key: &str) -> Option<f64> {
-    text.lines().find_map(|l| l.split(key).nth(1)?.split_whitespace().next()?.parse().ok())
-}
-
 /// The marker of earlier versions for a run that stopped with a diagnosis (exit 3) and left a
 /// whole MCAP (the sweep now records stops in `.done`): a stop is a result of a bench, not a
 /// failure to redo. Holds the error line and the wall time.
@@ -153,10 +148,13 @@ pub fn run(jobs: &[Job], concurrent: usize) -> Result<Vec<RunRecord>> {
         let log_text = std::fs::read_to_string(&job.log).unwrap_or_default();
         // a stop recorded by an earlier sweep reads as the stop it was
         let outcome = match outcome {
-            Outcome::Skipped { recorded } if recorded.starts_with("stopped") => Outcome::Stopped {
-                seconds: number_after(&done, "sweep wall time").unwrap_or(0.0),
-                diagnosis: recorded.trim_start_matches("stopped — ").to_string(),
-                resumed_at: None,
+            Outcome::Skipped { recorded } => match stopped_diagnosis(&recorded) {
+                Some(d) => Outcome::Stopped {
+                    seconds: number_after(&done, "sweep wall time").unwrap_or(0.0),
+                    diagnosis: d.to_string(),
+                    resumed_at: None,
+                },
+                None => Outcome::Skipped { recorded },
             },
             o => o,
         };

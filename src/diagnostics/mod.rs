@@ -89,11 +89,7 @@ pub fn fluid_scalars(f: &Fluid) -> FluidScalars {
         pressure_cycles: st.pressure.cycles as f64,
         pressure_residual: st.pressure.residual,
         viscous_cycles: st.visc.iter().map(|s| s.cycles as f64).sum(),
-        viscous_residual: st
-            .visc
-            .iter()
-            .map(|s| s.residual / (s.target.max(1e-300) / f.cfg.visc_tol))
-            .fold(0.0, f64::max),
+        viscous_residual: st.visc.iter().map(|s| s.residual).fold(0.0, f64::max) / f.viscous_diagonal(st.alpha),
         drive_gradient: f.drive,
     }
 }

@@ -440,7 +440,7 @@ impl Fluid {
     /// removes); the outflow faces then copy their upstream neighbour (∂u/∂n = 0).
     fn viscous_solve(&mut self, alpha: f64, dt: f64, c: &Bdf2) -> [SolveStats; 3] {
         let mut st = [SolveStats::default(); 3];
-        let diag = alpha + 6.0 / (self.geo.h * self.geo.h);
+        let diag = self.viscous_diagonal(alpha);
         let vel_tol = self.cfg.rate_tol.map_or(self.cfg.visc_tol, |r| self.cfg.visc_tol.min(0.1 * r * dt));
         let tol = Tolerance { rel: 0.0, abs: vel_tol * diag, max_cycles: self.cfg.max_cycles, min_cycles: 0 };
         let (e1, e2) = if self.dt_old.is_some() { (c.e1, c.e2) } else { (1.0, 0.0) };
@@ -467,6 +467,12 @@ impl Fluid {
             }
         }
         st
+    }
+
+    /// The interior diagonal `α + 6/h²` of the viscous operator: a residual divided by it is the
+    /// velocity error estimate the viscous solves stop on.
+    pub fn viscous_diagonal(&self, alpha: f64) -> f64 {
+        alpha + 6.0 / (self.geo.h * self.geo.h)
     }
 
     /// Stage 4: project `star` onto divergence-free fields (`vel` untouched here).

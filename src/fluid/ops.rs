@@ -200,19 +200,14 @@ fn advect_component(m: &Mac, vel: &[Vec<f64>; 3], a: usize, out: &mut [f64]) {
                 let vn = m.v.base_at(i, j + 1);
                 // transport through the cell face between slots k−1 and k: the cell's mean w
                 // (the slot's own value on the wall side, as the five-point line gave it)
-                let tz = |k: usize| {
-                    let q = x[base + k];
-                    0.5 * (q + zvalue(l, x, base, k as i64 - 1).unwrap_or(0.0))
-                };
+                let tz = |k: usize| 0.5 * (x[base + k] + zvalue(l, x, base, k as i64 - 1).unwrap_or(0.0));
                 let mut f_lo = z_face_flux(l, x, base, k0, tz(k0));
                 for k in k0..k1 {
-                    let q0 = x[base + k];
                     let te = 0.5 * (u[ue + k - 1] + u[ue + k]);
                     let tw = 0.5 * (u[uw + k - 1] + u[uw + k]);
                     let tn = 0.5 * (v[vn + k - 1] + v[vn + k]);
                     let ts = 0.5 * (v[vs + k - 1] + v[vs + k]);
-                    let tt = 0.5 * (q0 + zvalue(l, x, base, k as i64 + 1).unwrap_or(0.0));
-                    let f_hi = z_face_flux(l, x, base, k + 1, tt);
+                    let f_hi = z_face_flux(l, x, base, k + 1, tz(k + 1));
                     o[k] = flux_diff(&line_x.at(x, k), tw, te) + flux_diff(&line_y.at(x, k), ts, tn) + (f_hi - f_lo);
                     f_lo = f_hi;
                 }
