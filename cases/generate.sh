@@ -11,8 +11,8 @@ CPD=32
 LEVEL=4
 OUTLET=30   # a: the capsule relaxes over ~20 a/U0 after the corner before it is removed
 
-write() { # name description re ca count spacing dc t_end [cpd] [prerelax]
-  local name=$1 desc=$2 re=$3 ca=$4 count=$5 spacing=$6 dc=$7 tend=$8 cpd=${9:-$CPD} prerelax=${10:-}
+write() { # name description re ca count spacing dc t_end [cpd] [prerelax] [level]
+  local name=$1 desc=$2 re=$3 ca=$4 count=$5 spacing=$6 dc=$7 tend=$8 cpd=${9:-$CPD} prerelax=${10:-} level=${11:-$LEVEL}
   local inlet=$((dc + 6)) inlet_note="Dc + 6 (release centroid two duct widths from the inlet plane)"
   if [ -n "$prerelax" ]; then
     inlet=$((dc + 7)) inlet_note="Dc + 7 (the 12 a window of pre-relaxed flow clear of the inlet plane)"
@@ -52,7 +52,7 @@ write() { # name description re ca count spacing dc t_end [cpd] [prerelax]
     echo "force_area = \"current\"  # the study's code: forces × J = λ1λ2 (docs/validation.md §10)"
     echo "bending = 0.015       # Eb/(Gs a²)"
     echo "kappa0 = -2.09        # 1/a"
-    echo "mesh_level = $LEVEL        # 2562 nodes"
+    echo "mesh_level = $level        # $((10 * 4 ** level + 2)) nodes"
     echo
     echo "[release]"
     echo "distance = $dc.0        # Dc (a) from the corner entrance y = −W/2"
@@ -84,9 +84,11 @@ for ca in 0.15 0.25 0.35; do
     write "corner_train_ca${ca}_re50_d${d0}" "Train of ten capsules through the corner, Ca = $ca, Re = 50, d0 = $d0." 50 "$ca" 10 "$d0" 30 110
   done
 done
-for cpd in 32 64; do
-  write "corner_grid${cpd}_ca0.35_re50" "Grid check of the study: Ca = 0.35, Re = 50 at $cpd cells per diameter." 50 0.35 1 0 30 60 "$cpd"
-done
+# the grid check refines the membrane with the grid: level 5 keeps the study's ratio of node
+# spacing to cell size (shortest edge 1.11 h at 64 cells per diameter, as level 4 at 32), where
+# level 4 would leave 2.2 h between nodes, wider than the kernel's reach of 2 h
+write "corner_grid32_ca0.35_re50" "Grid check of the study: Ca = 0.35, Re = 50 at 32 cells per diameter, 2562-node membrane." 50 0.35 1 0 30 60 32
+write "corner_grid64_ca0.35_re50" "Grid check of the study: Ca = 0.35, Re = 50 at 64 cells per diameter, 10242-node membrane." 50 0.35 1 0 30 60 64 "" 5
 for dc in 15 30 60; do
   write "corner_release_dc${dc}_ca0.35_re50" "Release check of the study: Ca = 0.35, Re = 50, released Dc = $dc a before the corner." 50 0.35 1 0 "$dc" $((dc + 30))
 done

@@ -546,7 +546,10 @@ fn dispatch(cli: Cli) -> Result<()> {
                 );
             }
             out!("wrote {} and {}", out.join("summary.json").display(), out.join("summary.csv").display());
-            out!("plots (PNG + SVG): {}", plots.join(", "));
+            out!("plots (PNG + SVG + CSV of the data): {}", plots.charts.join(", "));
+            for t in &plots.tables {
+                out!("table: {}", t.display());
+            }
             Ok(())
         }
         Command::Steady { mcaps, window, tol_a, tol_v, csv } => {

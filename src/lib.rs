@@ -45,7 +45,7 @@
 //!   slice).
 //! * [`record`] — Rerun and MCAP sinks; all paths and topics in [`record::paths`].
 //! * [`scalar_log`] — the MCAP format of the scalar series (writer and readers share it).
-//! * [`analysis`] — MCAP replay, passage metrics, run summaries and report plots.
+//! * [`analysis`] — MCAP replay, passage metrics, run summaries, report plots, the study's figures and tables.
 //! * [`sweep`] — many runs as child processes (bounded concurrency, skip complete ones, resume
 //!   interrupted ones from their checkpoints) or a Slurm job array.
 //! * [`bench`] — the step benchmark.

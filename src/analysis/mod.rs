@@ -1,6 +1,7 @@
-//! Offline analysis: replay MCAP logs into time series, derive passage metrics and the
-//! straight-duct steady state.
+//! Offline analysis: replay MCAP logs into time series, derive passage metrics, the study's
+//! figures and tables (`figures`) and the straight-duct steady state.
 
+pub mod figures;
 pub mod modes;
 pub mod passage;
 pub mod plots;

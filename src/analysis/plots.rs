@@ -62,7 +62,7 @@ pub struct Chart<'a> {
     pub x_label: &'a str,
     pub y_label: &'a str,
     pub curves: &'a [Curve],
-    /// Draw points instead of lines (for sparse data such as Amax against Re).
+    /// Draw points, joined by thin lines, for sparse data such as Amax against Re.
     pub markers: bool,
     /// Equal scales on both axes, with the corner duct's mid-plane outline (inlet and outlet
     /// arm lengths) — trajectories, membrane sections.
@@ -164,6 +164,8 @@ where
                 .map_err(rr)?
                 .label(curve.label.clone())
         } else if c.markers {
+            // the points, joined by a thin line in their order
+            chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(1))).map_err(rr)?;
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
                 .map_err(rr)?
@@ -194,11 +196,29 @@ where
     root.present().map_err(rr)
 }
 
-/// Write `<stem>.png` and `<stem>.svg` in `dir`.
+/// The data behind a chart, one row per point: curve label, x, y, under a header of the axis
+/// labels (membrane sections: consecutive rows pair into segments).
+pub fn chart_csv(chart: &Chart<'_>) -> String {
+    let quote =
+        |s: &str| if s.contains([',', '"']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() };
+    let mut csv = format!("curve,{},{}\n", quote(chart.x_label), quote(chart.y_label));
+    for c in chart.curves {
+        let label = quote(&c.label);
+        for (x, y) in &c.points {
+            csv += &format!("{label},{x:.6},{y:.6}\n");
+        }
+    }
+    csv
+}
+
+/// Write `<stem>.png`, `<stem>.svg` and the data behind them, `<stem>.csv` ([`chart_csv`]), in
+/// `dir`.
 pub fn write_chart(dir: &Path, stem: &str, chart: &Chart<'_>) -> Result<()> {
     ensure_font()?;
     let png = dir.join(format!("{stem}.png"));
     draw(BitMapBackend::new(&png, SIZE).into_drawing_area(), chart)?;
     let svg = dir.join(format!("{stem}.svg"));
-    draw(SVGBackend::new(&svg, SIZE).into_drawing_area(), chart)
+    draw(SVGBackend::new(&svg, SIZE).into_drawing_area(), chart)?;
+    let csv = dir.join(format!("{stem}.csv"));
+    std::fs::write(&csv, chart_csv(chart)).map_err(|e| Error::io(&csv, e))
 }

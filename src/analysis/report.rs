@@ -193,7 +193,7 @@ pub fn run_labels(runs: &[(PathBuf, Log)]) -> Vec<String> {
 }
 
 /// `name` with every character outside `[A-Za-z0-9._-]` replaced by `_`.
-fn file_safe(name: &str) -> String {
+pub(crate) fn file_safe(name: &str) -> String {
     name.chars().map(|c| if c.is_ascii_alphanumeric() || "._-".contains(c) { c } else { '_' }).collect()
 }
 
@@ -204,12 +204,27 @@ const CORNER_VIEW: [f64; 4] = [-W / 2.0 - 1.0, W / 2.0 + 9.0, -W / 2.0 - 7.0, W 
 const OUTLINE_TIMES: [f64; 7] = [-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0];
 
 /// Times shown around Vmin in the time plots.
-const PLOT_WINDOW: (f64, f64) = (-10.0, 20.0);
+pub(crate) const PLOT_WINDOW: (f64, f64) = (-10.0, 20.0);
 
-/// The report's plots (PNG + SVG) in `dir`: V/Vref and A against t − t0, σ2 max and mean
-/// against t − t0, the interspacings d(t), the centroid trajectories in the mid-plane, Amax
-/// against Re and against Ca (single capsules). Returns the file stems written.
-pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<Vec<String>> {
+/// The series `capsule/<id>/<q>` of a row's capsule divided by `scale`, against t − t0 over
+/// [`PLOT_WINDOW`].
+pub(crate) fn passage_curve(log: &Log, r: &Row, q: &str, scale: f64, label: String) -> Option<super::plots::Curve> {
+    let s = log.series.get(&format!("capsule/{}/{q}", r.passage.capsule))?;
+    let t0 = r.passage.t0;
+    let points =
+        s.t.iter()
+            .zip(&s.v)
+            .map(|(t, v)| (t - t0, v / scale))
+            .filter(|(t, _)| *t >= PLOT_WINDOW.0 && *t <= PLOT_WINDOW.1)
+            .collect();
+    Some(super::plots::Curve::line(label, points))
+}
+
+/// The report's plots (PNG + SVG + CSV) in `dir`: V/Vref and A against t − t0, σ2 max and mean
+/// against t − t0, the interspacings d(t), the centroid trajectories in the mid-plane and the
+/// membrane sections of every run, then the study's figures and tables
+/// ([`super::figures`]). Returns the chart stems and table files written.
+pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<super::figures::Written> {
     use super::plots::{write_chart, Chart, Curve};
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let names = run_labels(runs);
@@ -219,20 +234,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
     let several = |r: &Row| rows.iter().filter(|q| q.run == r.run).count() > 1;
     let label = |r: &Row| if several(r) { format!("{} #{}", name_of(r), r.passage.capsule) } else { name_of(r) };
     let curves = |q: &str, scale: &dyn Fn(&Row) -> Option<f64>| -> Vec<Curve> {
-        rows.iter()
-            .filter_map(|r| {
-                let s = log_of(r)?.series.get(&format!("capsule/{}/{q}", r.passage.capsule))?;
-                let k = scale(r)?;
-                let t0 = r.passage.t0;
-                let points =
-                    s.t.iter()
-                        .zip(&s.v)
-                        .map(|(t, v)| (t - t0, v / k))
-                        .filter(|(t, _)| *t >= PLOT_WINDOW.0 && *t <= PLOT_WINDOW.1)
-                        .collect();
-                Some(Curve::line(label(r), points))
-            })
-            .collect()
+        rows.iter().filter_map(|r| passage_curve(log_of(r)?, r, q, scale(r)?, label(r))).collect()
     };
     let mut written = Vec::new();
     let mut chart = |stem: &str, title: &str, x: &str, y: &str, c: &[Curve], markers: bool, outline| -> Result<()> {
@@ -362,32 +364,11 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
         write_chart(dir, &stem, &ch)?;
         sections.push(stem);
     }
-    // Amax against Re (one curve per Ca) and against Ca (one curve per Re), single capsules
-    let singles: Vec<&Row> = rows.iter().filter(|r| r.count == Some(1)).collect();
-    let group = |key: &dyn Fn(&Row) -> Option<f64>, x: &dyn Fn(&Row) -> Option<f64>, name: &str| -> Vec<Curve> {
-        let mut keys: Vec<f64> = singles.iter().filter_map(|r| key(r)).collect();
-        keys.sort_by(f64::total_cmp);
-        keys.dedup();
-        keys.iter()
-            .map(|k| {
-                let mut pts: Vec<(f64, f64)> = singles
-                    .iter()
-                    .filter(|r| key(r) == Some(*k))
-                    .filter_map(|r| Some((x(r)?, r.passage.a_max)))
-                    .collect();
-                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                Curve::line(format!("{name} = {k}"), pts)
-            })
-            .collect()
-    };
-    let by_ca = group(&|r| r.ca, &|r| r.re, "Ca");
-    let by_re = group(&|r| r.re, &|r| r.ca, "Re");
-    if singles.len() > 1 {
-        chart("amax_re", "Largest reduced area against Re", "Re = ρU0W/μ", "Amax", &by_ca, true, None)?;
-        chart("amax_ca", "Largest reduced area against Ca", "Ca = μU0a/Gs", "Amax", &by_re, true, None)?;
-    }
     written.extend(sections);
-    Ok(written)
+    // the study's figure set and the pair table
+    let mut study = super::figures::write_study_figures(dir, runs, rows, &names)?;
+    written.append(&mut study.charts);
+    Ok(super::figures::Written { charts: written, tables: study.tables })
 }
 
 #[cfg(test)]

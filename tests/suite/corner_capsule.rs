@@ -113,8 +113,8 @@ fn single_capsule_passage_as_the_study_describes() {
     }
     let plots = report::write_plots(&dir, &runs, &rows).unwrap();
     for stem in ["velocity", "area", "sigma2_max", "sigma2_mean"] {
-        assert!(plots.iter().any(|p| p == stem), "{plots:?}");
-        for ext in ["png", "svg"] {
+        assert!(plots.charts.iter().any(|p| p == stem), "{plots:?}");
+        for ext in ["png", "svg", "csv"] {
             let f = dir.join(format!("{stem}.{ext}"));
             assert!(std::fs::metadata(&f).map(|m| m.len() > 1000).unwrap_or(false), "{}", f.display());
         }

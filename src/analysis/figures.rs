@@ -1,0 +1,673 @@
+//! The study's figures and tables over a sweep (SPEC.md "Observables"; issue 22):
+//!
+//! * single capsules, when the runs span more than one (Re, Ca): V/Veq, the reduced area A and
+//!   σ2 max and mean against t − t0 at each Re, one curve per Ca (`velocity_re<Re>`,
+//!   `area_re<Re>`, `sigma2_max_re<Re>`, `sigma2_mean_re<Re>`); V/Veq and A at each Ca, one
+//!   curve per Re (`velocity_ca<Ca>`, `area_ca<Ca>`);
+//! * Amax, Vmin/Veq and Vmax/Veq against Re for each Ca (`amax_re`, `vmin_re`, `vmax_re`) and
+//!   Amax against Ca for each Re (`amax_ca`);
+//! * pairs: `pairs.csv` and `pairs.md`, the leading (capsule 0) and trailing capsule's Amax,
+//!   Vmin/Veq and Vmax/Veq and the interspacing's range for every run; d(t) against t − t0 of
+//!   the leader for each (Ca, Re), one curve per d0 (`interspacing_ca<Ca>_re<Re>`);
+//! * trains: Amax and Vmin/Veq of each capsule against its place in the train (1 = leading),
+//!   one curve per train (`train_amax`, `train_vmin`), and every gap d_i(t) of each train
+//!   (`gaps_<run>`).
+//! * comparisons (`comparison.md`, `comparison.csv`): each capsule of a run against the same
+//!   capsule of a run that differs from it only in resolution (cells per diameter and membrane
+//!   level, the finer one the reference) or only in the release distance Dc (the longer one the
+//!   reference): the largest and the mean relative deviation of the speed over the passage
+//!   window [t0 − 5, t0 + 10], the two curves aligned at their own t0, and the relative
+//!   differences of the passage metrics ([`compare`]).
+//!
+//! Every chart's data is written beside it as `<stem>.csv` ([`super::plots::chart_csv`]).
+
+use super::passage::{value_at, EQ_LEAD, OVERSHOOT_WINDOW};
+use super::plots::{write_chart, Chart, Curve};
+use super::replay::Log;
+use super::report::{file_safe, passage_curve, Row};
+use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
+
+/// Distinct values of `key` over `rows`, ascending.
+fn distinct(rows: &[&Row], key: impl Fn(&Row) -> Option<f64>) -> Vec<f64> {
+    let mut v: Vec<f64> = rows.iter().filter_map(|r| key(r)).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
+/// Write a chart unless it has no points; record its stem.
+fn emit(dir: &Path, stem: &str, chart: &Chart<'_>, written: &mut Vec<String>) -> Result<()> {
+    if chart.curves.iter().all(|c| c.points.is_empty()) {
+        return Ok(());
+    }
+    write_chart(dir, stem, chart)?;
+    written.push(stem.to_string());
+    Ok(())
+}
+
+fn time_chart<'a>(title: &'a str, y: &'a str, curves: &'a [Curve]) -> Chart<'a> {
+    Chart {
+        title,
+        x_label: "t − t0 (a/U0), t0 = time of Vmin",
+        y_label: y,
+        curves,
+        markers: false,
+        duct_outline: None,
+        view: None,
+    }
+}
+
+/// Everything this module writes into `dir`: the chart stems and the table files.
+#[derive(Debug, Default)]
+pub struct Written {
+    pub charts: Vec<String>,
+    pub tables: Vec<PathBuf>,
+}
+
+/// The study's figures and tables of `runs` (their summary `rows`, legend `names` from
+/// [`super::report::run_labels`]) into `dir`.
+pub fn write_study_figures(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String]) -> Result<Written> {
+    let mut out = Written::default();
+    let run_of = |r: &Row| runs.iter().position(|(p, _)| p.display().to_string() == r.run);
+    let singles: Vec<&Row> = rows.iter().filter(|r| r.count == Some(1)).collect();
+    singles_at_fixed_parameter(dir, runs, &singles, names, &run_of, &mut out.charts)?;
+    ratios_against_re(dir, &singles, &mut out.charts)?;
+    pairs(dir, runs, rows, names, &mut out)?;
+    trains(dir, runs, rows, names, &mut out.charts)?;
+    comparisons(dir, runs, rows, names, &mut out)?;
+    Ok(out)
+}
+
+/// One figure per Re (the Ca as curves) and per Ca (the Re as curves).
+fn singles_at_fixed_parameter(
+    dir: &Path,
+    runs: &[(PathBuf, Log)],
+    singles: &[&Row],
+    names: &[String],
+    run_of: &dyn Fn(&Row) -> Option<usize>,
+    written: &mut Vec<String>,
+) -> Result<()> {
+    let (res, cas) = (distinct(singles, |r| r.re), distinct(singles, |r| r.ca));
+    if res.len() * cas.len() < 2 {
+        return Ok(());
+    }
+    // the rows at a fixed value of one parameter, ordered by the other; each labelled by the
+    // other's value, and by its run's name where that value occurs twice (two resolutions)
+    let group = |fixed: &dyn Fn(&Row) -> Option<f64>, v: f64, other: &dyn Fn(&Row) -> Option<f64>, sym: &str| {
+        let mut g: Vec<&Row> = singles.iter().copied().filter(|r| fixed(r) == Some(v)).collect();
+        g.sort_by(|a, b| other(a).unwrap_or(f64::NAN).total_cmp(&other(b).unwrap_or(f64::NAN)));
+        let labelled: Vec<(&Row, String)> = g
+            .iter()
+            .map(|r| {
+                let o = other(r).map_or("?".to_string(), |x| x.to_string());
+                let twice = g.iter().filter(|q| other(q) == other(r)).count() > 1;
+                let name = run_of(r).map_or(r.case.clone(), |i| names[i].clone());
+                let label = if twice { format!("{sym} = {o} · {name}") } else { format!("{sym} = {o}") };
+                (*r, label)
+            })
+            .collect();
+        labelled
+    };
+    let curves = |g: &[(&Row, String)], q: &str, by_vref: bool| -> Vec<Curve> {
+        g.iter()
+            .filter_map(|(r, label)| {
+                let log = &runs[run_of(r)?].1;
+                let scale = if by_vref { r.passage.v_ref? } else { 1.0 };
+                passage_curve(log, r, q, scale, label.clone())
+            })
+            .collect()
+    };
+    for re in res {
+        let g = group(&|r| r.re, re, &|r| r.ca, "Ca");
+        let figs = [
+            ("velocity", "speed", true, "Capsule speed through the corner", "V / Veq"),
+            ("area", "reduced_area", false, "Reduced membrane area", "A = area / 4πa²"),
+            ("sigma2_max", "sigma2_max", false, "Largest principal tension, maximum", "σ2 max (Gs)"),
+            ("sigma2_mean", "sigma2_mean", false, "Largest principal tension, area-weighted mean", "σ2 mean (Gs)"),
+        ];
+        for (stem, q, by_vref, title, y) in figs {
+            let c = curves(&g, q, by_vref);
+            let title = format!("{title}, Re = {re}");
+            emit(dir, &format!("{stem}_re{re}"), &time_chart(&title, y, &c), written)?;
+        }
+    }
+    for ca in cas {
+        let g = group(&|r| r.ca, ca, &|r| r.re, "Re");
+        let figs = [
+            ("velocity", "speed", true, "Capsule speed through the corner", "V / Veq"),
+            ("area", "reduced_area", false, "Reduced membrane area", "A = area / 4πa²"),
+        ];
+        for (stem, q, by_vref, title, y) in figs {
+            let c = curves(&g, q, by_vref);
+            let title = format!("{title}, Ca = {ca}");
+            emit(dir, &format!("{stem}_ca{ca}"), &time_chart(&title, y, &c), written)?;
+        }
+    }
+    Ok(())
+}
+
+/// Amax, Vmin/Veq and Vmax/Veq against Re (one curve per Ca) and Amax against Ca (one per Re).
+fn ratios_against_re(dir: &Path, singles: &[&Row], written: &mut Vec<String>) -> Result<()> {
+    if singles.len() < 2 {
+        return Ok(());
+    }
+    let against = |key: &dyn Fn(&Row) -> Option<f64>,
+                   x: &dyn Fn(&Row) -> Option<f64>,
+                   y: &dyn Fn(&Row) -> Option<f64>,
+                   sym: &str|
+     -> Vec<Curve> {
+        // one curve per value of the key, and per resolution where the runs have several
+        let cpds = distinct(singles, |r| r.cells_per_diameter.map(f64::from));
+        let mut curves = Vec::new();
+        for k in distinct(singles, key) {
+            for &c in &cpds {
+                let mut pts: Vec<(f64, f64)> = singles
+                    .iter()
+                    .filter(|r| key(r) == Some(k) && r.cells_per_diameter.map(f64::from) == Some(c))
+                    .filter_map(|r| Some((x(r)?, y(r)?)))
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let label = if cpds.len() > 1 { format!("{sym} = {k} · {c} cpd") } else { format!("{sym} = {k}") };
+                if !pts.is_empty() {
+                    curves.push(Curve::line(label, pts));
+                }
+            }
+        }
+        curves
+    };
+    let (re, ca) = (|r: &Row| r.re, |r: &Row| r.ca);
+    let charts: [(&str, &str, &str, &str, Vec<Curve>); 4] = [
+        (
+            "amax_re",
+            "Largest reduced area against Re",
+            "Re = ρU0W/μ",
+            "Amax",
+            against(&ca, &re, &|r| Some(r.passage.a_max), "Ca"),
+        ),
+        (
+            "amax_ca",
+            "Largest reduced area against Ca",
+            "Ca = μU0a/Gs",
+            "Amax",
+            against(&re, &ca, &|r| Some(r.passage.a_max), "Re"),
+        ),
+        (
+            "vmin_re",
+            "Slowest speed in the corner against Re",
+            "Re = ρU0W/μ",
+            "Vmin / Veq",
+            against(&ca, &re, &|r| r.passage.v_min_ratio, "Ca"),
+        ),
+        (
+            "vmax_re",
+            "Overshoot after the corner against Re",
+            "Re = ρU0W/μ",
+            "Vmax / Veq",
+            against(&ca, &re, &|r| r.passage.v_max_ratio, "Ca"),
+        ),
+    ];
+    for (stem, title, x, y, c) in &charts {
+        let ch = Chart { title, x_label: x, y_label: y, curves: c, markers: true, duct_outline: None, view: None };
+        emit(dir, stem, &ch, written)?;
+    }
+    Ok(())
+}
+
+/// The runs of `count` capsules (pairs: 2; trains: more), each with its rows by capsule id.
+fn runs_of<'a>(
+    runs: &'a [(PathBuf, Log)],
+    rows: &'a [Row],
+    names: &'a [String],
+    keep: impl Fn(usize) -> bool,
+) -> Vec<(&'a Log, &'a str, Vec<&'a Row>)> {
+    runs.iter()
+        .zip(names)
+        .filter(|((_, log), _)| log.metadata.get("release_count").and_then(|c| c.parse().ok()).is_some_and(&keep))
+        .map(|((p, log), name)| {
+            let run = p.display().to_string();
+            (log, name.as_str(), rows.iter().filter(|r| r.run == run).collect())
+        })
+        .collect()
+}
+
+fn meta(log: &Log, key: &str) -> Option<f64> {
+    log.metadata.get(key).and_then(|v| v.parse().ok())
+}
+
+/// The pair table and d(t) of each (Ca, Re).
+fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], out: &mut Written) -> Result<()> {
+    let mut pairs = runs_of(runs, rows, names, |c| c == 2);
+    if pairs.is_empty() {
+        return Ok(());
+    }
+    let key = |log: &Log| (meta(log, "ca"), meta(log, "re"), meta(log, "release_spacing"));
+    pairs.sort_by(|a, b| {
+        let (ka, kb) = (key(a.0), key(b.0));
+        let o = |x: Option<f64>| x.unwrap_or(f64::NAN);
+        o(ka.0).total_cmp(&o(kb.0)).then(o(ka.1).total_cmp(&o(kb.1))).then(o(kb.2).total_cmp(&o(ka.2)))
+    });
+    let f = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{v:.4}"));
+    let num = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v}"));
+    let mut md = String::from(
+        "| Ca | Re | d0 | cells/diam. | run | Amax lead | Amax trail | Vmin/Veq lead | Vmin/Veq trail | Vmax/Veq lead | Vmax/Veq trail | d min | d max | d at end | norm. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut csv = String::from(
+        "ca,re,d0,cells_per_diameter,force_area,run,a_max_lead,a_max_trail,v_min_ratio_lead,v_min_ratio_trail,v_max_ratio_lead,v_max_ratio_trail,d_min,d_max,d_end,normalisation\n",
+    );
+    for (log, name, rs) in &pairs {
+        let (ca, re, d0) = key(log);
+        let cap = |id: usize| rs.iter().find(|r| r.passage.capsule == id);
+        let (lead, trail) = (cap(0), cap(1));
+        let d = log.series.get("pair/0/d");
+        let d_min = d.and_then(|s| s.v.iter().copied().reduce(f64::min));
+        let d_max = d.and_then(|s| s.v.iter().copied().reduce(f64::max));
+        let d_end = d.and_then(|s| s.last());
+        let cpd = log.metadata.get("cells_per_diameter").cloned().unwrap_or_default();
+        let forces = super::report::force_area(log);
+        let norm = lead.map_or("—", |r| match r.passage.normalisation {
+            super::passage::Normalisation::Own => "own",
+            super::passage::Normalisation::Single => "single",
+        });
+        let vals = [
+            lead.map(|r| r.passage.a_max),
+            trail.map(|r| r.passage.a_max),
+            lead.and_then(|r| r.passage.v_min_ratio),
+            trail.and_then(|r| r.passage.v_min_ratio),
+            lead.and_then(|r| r.passage.v_max_ratio),
+            trail.and_then(|r| r.passage.v_max_ratio),
+            d_min,
+            d_max,
+            d_end,
+        ];
+        let cells: Vec<String> = vals.iter().map(|v| f(*v)).collect();
+        md +=
+            &format!("| {} | {} | {} | {cpd} | {name} | {} | {norm} |\n", num(ca), num(re), num(d0), cells.join(" | "));
+        let cells: Vec<String> = vals.iter().map(|v| v.map_or_else(String::new, |v| format!("{v:.6}"))).collect();
+        let name = if name.contains(',') { format!("\"{name}\"") } else { name.to_string() };
+        csv += &format!("{},{},{},{cpd},{forces},{name},{},{norm}\n", num(ca), num(re), num(d0), cells.join(","));
+    }
+    for (file, text) in [("pairs.md", md), ("pairs.csv", csv)] {
+        let p = dir.join(file);
+        std::fs::write(&p, text).map_err(|e| Error::io(&p, e))?;
+        out.tables.push(p);
+    }
+    // d(t) for each (Ca, Re): the d0 as curves, against t − t0 of the leader where it passed
+    let mut groups: Vec<(Option<f64>, Option<f64>)> =
+        pairs.iter().map(|(log, _, _)| (key(log).0, key(log).1)).collect();
+    groups.dedup();
+    for (ca, re) in groups {
+        let curves: Vec<Curve> = pairs
+            .iter()
+            .filter(|(log, _, _)| (key(log).0, key(log).1) == (ca, re))
+            .filter_map(|(log, name, rs)| {
+                let s = log.series.get("pair/0/d")?;
+                let t0 = rs.iter().find(|r| r.passage.capsule == 0).map_or(0.0, |r| r.passage.t0);
+                let label = key(log).2.map_or(name.to_string(), |d0| format!("d0 = {d0}"));
+                Some(Curve::line(label, s.t.iter().map(|t| t - t0).zip(s.v.iter().copied()).collect()))
+            })
+            .collect();
+        let title = format!("Interspacing of a pair, Ca = {}, Re = {}", num(ca), num(re));
+        let ch = Chart {
+            title: &title,
+            x_label: "t − t0 (a/U0), t0 = the leader's time of Vmin",
+            y_label: "d = |xc_0 − xc_1| / 2a − 1",
+            curves: &curves,
+            markers: false,
+            duct_outline: None,
+            view: None,
+        };
+        emit(dir, &format!("interspacing_ca{}_re{}", num(ca), num(re)), &ch, &mut out.charts)?;
+    }
+    Ok(())
+}
+
+/// Each train's Amax and Vmin/Veq by place, and its gaps against time.
+fn trains(
+    dir: &Path,
+    runs: &[(PathBuf, Log)],
+    rows: &[Row],
+    names: &[String],
+    written: &mut Vec<String>,
+) -> Result<()> {
+    let trains = runs_of(runs, rows, names, |c| c > 2);
+    if trains.is_empty() {
+        return Ok(());
+    }
+    let by_place = |y: &dyn Fn(&Row) -> Option<f64>| -> Vec<Curve> {
+        trains
+            .iter()
+            .map(|(_, name, rs)| {
+                let pts = rs.iter().filter_map(|r| Some((r.passage.capsule as f64 + 1.0, y(r)?))).collect();
+                Curve::line(name.to_string(), pts)
+            })
+            .collect()
+    };
+    let x = "capsule (1 = leading)";
+    for (stem, title, y, c) in [
+        ("train_amax", "Largest reduced area along a train", "Amax", by_place(&|r| Some(r.passage.a_max))),
+        ("train_vmin", "Slowest speed in the corner along a train", "Vmin / Veq", by_place(&|r| r.passage.v_min_ratio)),
+    ] {
+        let ch = Chart { title, x_label: x, y_label: y, curves: &c, markers: true, duct_outline: None, view: None };
+        emit(dir, stem, &ch, written)?;
+    }
+    for (log, name, _) in &trains {
+        let mut gaps: Vec<(usize, Curve)> = log
+            .series
+            .iter()
+            .filter_map(|(n, s)| {
+                let i: usize = n.strip_prefix("pair/")?.strip_suffix("/d")?.parse().ok()?;
+                let label = format!("d{} (capsules {} and {})", i + 1, i + 1, i + 2);
+                Some((i, Curve::line(label, s.t.iter().copied().zip(s.v.iter().copied()).collect())))
+            })
+            .collect();
+        gaps.sort_by_key(|g| g.0);
+        let curves: Vec<Curve> = gaps.into_iter().map(|g| g.1).collect();
+        let title = format!("{name}: gaps between neighbours");
+        let ch = Chart {
+            title: &title,
+            x_label: "t (a/U0)",
+            y_label: "d = |xc_i − xc_i+1| / 2a − 1",
+            curves: &curves,
+            markers: false,
+            duct_outline: None,
+            view: None,
+        };
+        emit(dir, &format!("gaps_{}", file_safe(name)), &ch, written)?;
+    }
+    Ok(())
+}
+
+/// A capsule's passage against the same capsule's in a reference run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Comparison {
+    /// Largest and mean of |V(t − t0) − Vref(t − t0)| / Vref(t − t0) over the samples of the
+    /// run in [t0 − 5, t0 + 10].
+    pub v_dev_max: f64,
+    pub v_dev_mean: f64,
+    /// t0 − t0,ref (a/U0).
+    pub dt0: f64,
+    /// Relative differences (run − reference)/reference of Veq, Vmin/Veq, Vmax/Veq, Amax and the
+    /// σ2 max peak.
+    pub d_v_eq: Option<f64>,
+    pub d_v_min_ratio: Option<f64>,
+    pub d_v_max_ratio: Option<f64>,
+    pub d_a_max: f64,
+    pub d_sigma2_peak: f64,
+}
+
+/// Compare the passage `r` (log `log`) with the reference passage `q` (log `qlog`).
+pub fn compare(log: &Log, r: &Row, qlog: &Log, q: &Row) -> Option<Comparison> {
+    let sp = |l: &'_ Log, row: &Row| l.series.get(&format!("capsule/{}/speed", row.passage.capsule)).cloned();
+    let (v, vr) = (sp(log, r)?, sp(qlog, q)?);
+    let (t0, t0r) = (r.passage.t0, q.passage.t0);
+    let devs: Vec<f64> =
+        v.t.iter()
+            .zip(&v.v)
+            .filter(|(t, _)| **t >= t0 - EQ_LEAD && **t <= t0 + OVERSHOOT_WINDOW)
+            .filter_map(|(t, x)| {
+                let y = value_at(&vr, t - t0 + t0r)?;
+                Some((x - y).abs() / y)
+            })
+            .collect();
+    if devs.is_empty() {
+        return None;
+    }
+    let rel = |a: f64, b: f64| (a - b) / b;
+    let opt = |a: Option<f64>, b: Option<f64>| Some(rel(a?, b?));
+    let (p, pr) = (&r.passage, &q.passage);
+    Some(Comparison {
+        v_dev_max: devs.iter().copied().fold(0.0, f64::max),
+        v_dev_mean: devs.iter().sum::<f64>() / devs.len() as f64,
+        dt0: t0 - t0r,
+        d_v_eq: opt(p.v_eq, pr.v_eq),
+        d_v_min_ratio: opt(p.v_min_ratio, pr.v_min_ratio),
+        d_v_max_ratio: opt(p.v_max_ratio, pr.v_max_ratio),
+        d_a_max: rel(p.a_max, pr.a_max),
+        d_sigma2_peak: rel(p.sigma2_max_peak, pr.sigma2_max_peak),
+    })
+}
+
+/// Every run against the runs that differ from it only in resolution or only in Dc (the
+/// finest and the longest of those the reference).
+fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], out: &mut Written) -> Result<()> {
+    let m = |log: &Log, k: &str| log.metadata.get(k).cloned().unwrap_or_default();
+    let physics = |log: &Log| {
+        ["re", "ca", "bending", "kappa0", "release_count", "release_spacing", "release_prerelax", "geometry"]
+            .map(|k| m(log, k))
+            .to_vec()
+            .into_iter()
+            .chain([super::report::force_area(log)])
+            .collect::<Vec<_>>()
+    };
+    // an entry a log lacks counts as below every value (and equal to itself)
+    let num = |log: &Log, k: &str| meta(log, k).unwrap_or(f64::NEG_INFINITY);
+    let resolution = |log: &Log| (num(log, "cells_per_diameter"), num(log, "mesh_level"));
+    let dc = |log: &Log| num(log, "release_distance");
+    let pct = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{:+.2} %", 100.0 * v));
+    let csvn = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.6}"));
+    let mut md = String::from(
+        "| run | reference | differs in | capsule | max ΔV/V | mean ΔV/V | t0 − t0,ref | Veq | Vmin/Veq | Vmax/Veq | Amax | σ2 max peak | thinnest layer (cells): run, ref |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut csv = String::from(
+        "run,reference,differs_in,capsule,v_dev_max,v_dev_mean,dt0,d_v_eq,d_v_min_ratio,d_v_max_ratio,d_a_max,d_sigma2_max_peak,wall_distance_min,wall_distance_min_ref\n",
+    );
+    let mut any = false;
+    for (i, (pi, li)) in runs.iter().enumerate() {
+        let same = |j: usize| physics(&runs[j].1) == physics(li);
+        // the reference along each property: among runs equal in the other, the largest value
+        let by = |differs: &str, key: &dyn Fn(&Log) -> (f64, f64), other: &dyn Fn(&Log) -> (f64, f64)| {
+            (0..runs.len())
+                .filter(|&j| j != i && same(j) && other(&runs[j].1) == other(li))
+                .filter(|&j| key(&runs[j].1) > key(li))
+                .max_by(|&a, &b| key(&runs[a].1).partial_cmp(&key(&runs[b].1)).unwrap_or(std::cmp::Ordering::Equal))
+                .map(|j| (j, differs.to_string()))
+        };
+        let refs = [
+            by("resolution", &|l| resolution(l), &|l| (dc(l), 0.0)),
+            by("release distance", &|l| (dc(l), 0.0), &|l| resolution(l)),
+        ];
+        for (j, differs) in refs.into_iter().flatten() {
+            let (pj, lj) = &runs[j];
+            let (ri, rj) = (pi.display().to_string(), pj.display().to_string());
+            for r in rows.iter().filter(|r| r.run == ri) {
+                let Some(q) = rows.iter().find(|q| q.run == rj && q.passage.capsule == r.passage.capsule) else {
+                    continue;
+                };
+                let Some(c) = compare(li, r, lj, q) else { continue };
+                any = true;
+                md += &format!(
+                    "| {} | {} | {differs} | {} | {:.2} % | {:.2} % | {:+.3} | {} | {} | {} | {} | {} | {:.2}, {:.2} |\n",
+                    names[i],
+                    names[j],
+                    r.passage.capsule,
+                    100.0 * c.v_dev_max,
+                    100.0 * c.v_dev_mean,
+                    c.dt0,
+                    pct(c.d_v_eq),
+                    pct(c.d_v_min_ratio),
+                    pct(c.d_v_max_ratio),
+                    pct(Some(c.d_a_max)),
+                    pct(Some(c.d_sigma2_peak)),
+                    r.passage.wall_distance_min,
+                    q.passage.wall_distance_min
+                );
+                let quote = |s: &str| if s.contains(',') { format!("\"{s}\"") } else { s.to_string() };
+                csv += &format!(
+                    "{},{},{differs},{},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.4},{:.4}\n",
+                    quote(&names[i]),
+                    quote(&names[j]),
+                    r.passage.capsule,
+                    c.v_dev_max,
+                    c.v_dev_mean,
+                    c.dt0,
+                    csvn(c.d_v_eq),
+                    csvn(c.d_v_min_ratio),
+                    csvn(c.d_v_max_ratio),
+                    c.d_a_max,
+                    c.d_sigma2_peak,
+                    r.passage.wall_distance_min,
+                    q.passage.wall_distance_min
+                );
+            }
+        }
+    }
+    if !any {
+        return Ok(());
+    }
+    for (file, text) in [("comparison.md", md), ("comparison.csv", csv)] {
+        let p = dir.join(file);
+        std::fs::write(&p, text).map_err(|e| Error::io(&p, e))?;
+        out.tables.push(p);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::replay::Series;
+    use crate::analysis::report::{run_labels, summarize};
+
+    /// A synthetic corner passage of capsule `id` (speed dip at `tc`, area peak `1 + amp`), as
+    /// in the passage test: the centroid comes up the primary arm and turns into +x at `tc`.
+    fn passage_series(log: &mut Log, id: usize, tc: f64, amp: f64) {
+        let t: Vec<f64> = (0..=1000).map(|k| k as f64 * 0.05).collect();
+        let g = |x: f64, c: f64, w: f64| (-((x - c) / w).powi(2)).exp();
+        let s = |f: &dyn Fn(f64) -> f64| Series {
+            t: t.clone(),
+            step: (0..t.len() as u32).collect(),
+            v: t.iter().map(|&x| f(x)).collect(),
+        };
+        let mut put = |q: &str, v: Series| {
+            log.series.insert(format!("capsule/{id}/{q}"), v);
+        };
+        put("speed", s(&|x| 1.5 - 10.0 * amp * g(x, tc, 0.7) + 0.05 * g(x, tc + 2.0, 0.7)));
+        put("reduced_area", s(&|x| 1.0 + amp * g(x, tc + 0.8, 1.0)));
+        put("sigma2_max", s(&|x| 0.5 + 3.0 * amp * g(x, tc + 0.5, 1.0)));
+        put("sigma2_mean", s(&|x| 0.2 + amp * g(x, tc + 0.5, 1.0)));
+        put("centroid_y", s(&|x| (1.5 * (x - tc)).min(0.0)));
+        put("centroid_x", s(&|x| (1.5 * (x - tc)).max(0.0)));
+    }
+
+    fn run(case: &str, re: f64, ca: f64, count: usize, d0: f64) -> (PathBuf, Log) {
+        let mut log = Log::default();
+        for (k, v) in [("case", case.to_string()), ("re", re.to_string()), ("ca", ca.to_string())] {
+            log.metadata.insert(k.into(), v);
+        }
+        log.metadata.insert("release_count".into(), count.to_string());
+        log.metadata.insert("release_spacing".into(), d0.to_string());
+        log.metadata.insert("cells_per_diameter".into(), "32".into());
+        for id in 0..count {
+            // the area peak grows with Ca and along the train
+            passage_series(&mut log, id, 10.0 + 2.0 * id as f64, ca * 0.1 * (1.0 + 0.1 * id as f64));
+        }
+        for i in 0..count.saturating_sub(1) {
+            let t: Vec<f64> = (0..=1000).map(|k| k as f64 * 0.05).collect();
+            let v = t.iter().map(|x| d0 + 0.01 * x).collect();
+            log.series.insert(format!("pair/{i}/d"), Series { step: (0..t.len() as u32).collect(), t, v });
+        }
+        (PathBuf::from(format!("{case}.mcap")), log)
+    }
+
+    #[test]
+    fn study_figures_and_pair_table() {
+        let mut runs = Vec::new();
+        for re in [1.0, 50.0] {
+            for ca in [0.15, 0.35] {
+                runs.push(run(&format!("single_ca{ca}_re{re}"), re, ca, 1, 0.0));
+            }
+        }
+        // the same single at a coarser grid, 1 % faster throughout
+        let (_, mut coarse) = run("single_ca0.35_re50", 50.0, 0.35, 1, 0.0);
+        coarse.metadata.insert("cells_per_diameter".into(), "16".into());
+        if let Some(s) = coarse.series.get_mut("capsule/0/speed") {
+            s.v.iter_mut().for_each(|v| *v *= 1.01);
+        }
+        runs.push((PathBuf::from("coarse/single_ca0.35_re50.mcap"), coarse));
+        runs.push(run("pair_ca0.35_re50_d1", 50.0, 0.35, 2, 1.0));
+        runs.push(run("pair_ca0.35_re50_d0.25", 50.0, 0.35, 2, 0.25));
+        runs.push(run("train_ca0.35_re50_d1", 50.0, 0.35, 10, 1.0));
+        let (rows, notes) = summarize(&runs);
+        assert!(notes.is_empty(), "{notes:?}");
+        assert_eq!(rows.len(), 5 + 4 + 10);
+        let dir = std::env::temp_dir().join(format!("cv_figures_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let names = run_labels(&runs);
+        let font = std::env::var("CAPSULE_VIEW_FONT").is_ok()
+            || super::super::plots::FONT_CANDIDATES.iter().any(|p| Path::new(p).is_file());
+        if !font {
+            assert!(write_study_figures(&dir, &runs, &rows, &names).is_err());
+            return;
+        }
+        let w = write_study_figures(&dir, &runs, &rows, &names).unwrap();
+        for stem in [
+            "velocity_re1",
+            "velocity_re50",
+            "area_re50",
+            "sigma2_max_re1",
+            "sigma2_mean_re50",
+            "velocity_ca0.15",
+            "area_ca0.35",
+            "amax_re",
+            "amax_ca",
+            "vmin_re",
+            "vmax_re",
+            "interspacing_ca0.35_re50",
+            "train_amax",
+            "train_vmin",
+            "gaps_train_ca0.35_re50_d1",
+        ] {
+            assert!(w.charts.iter().any(|c| c == stem), "{stem} not in {:?}", w.charts);
+            assert!(dir.join(format!("{stem}.png")).is_file() && dir.join(format!("{stem}.csv")).is_file());
+        }
+        // the CSV of a per-Re chart: one curve per Ca, labelled by Ca, t − t0 within the window
+        let labels = |stem: &str| -> Vec<String> {
+            let csv = std::fs::read_to_string(dir.join(format!("{stem}.csv"))).unwrap();
+            let l: std::collections::BTreeSet<String> =
+                csv.lines().skip(1).map(|l| l.split(',').next().unwrap().to_string()).collect();
+            l.into_iter().collect()
+        };
+        assert_eq!(labels("area_re1"), vec!["Ca = 0.15", "Ca = 0.35"]);
+        // where one Ca was run at two resolutions, the run names tell the curves apart
+        assert_eq!(
+            labels("area_re50"),
+            vec!["Ca = 0.15", "Ca = 0.35 · single_ca0.35_re50 · 16 cpd", "Ca = 0.35 · single_ca0.35_re50 · 32 cpd"]
+        );
+        // Amax against Re for Ca 0.35: the two singles' Amax (1 + 0.035)
+        let csv = std::fs::read_to_string(dir.join("amax_re.csv")).unwrap();
+        let pts: Vec<&str> = csv.lines().filter(|l| l.starts_with("Ca = 0.35 · 32 cpd,")).collect();
+        assert_eq!(pts, vec!["Ca = 0.35 · 32 cpd,1.000000,1.035000", "Ca = 0.35 · 32 cpd,50.000000,1.035000"]);
+        // the coarse run against the fine one: 1 % in V everywhere, none in the shape metrics
+        let cmp = std::fs::read_to_string(dir.join("comparison.csv")).unwrap();
+        let lines: Vec<&str> = cmp.lines().skip(1).collect();
+        assert_eq!(lines.len(), 1, "{cmp}");
+        let f: Vec<&str> = lines[0].split(',').collect();
+        assert!(f[0].contains("16 cpd") && f[1].contains("32 cpd") && f[2] == "resolution", "{cmp}");
+        let x = |i: usize| f[i].parse::<f64>().unwrap();
+        assert!((x(4) - 0.01).abs() < 1e-6 && (x(5) - 0.01).abs() < 1e-6, "{cmp}");
+        assert!(x(6).abs() < 1e-9 && (x(7) - 0.01).abs() < 1e-6 && x(8).abs() < 1e-9 && x(10).abs() < 1e-12, "{cmp}");
+        // the pair table: d0 descending, the leader's and the follower's Amax, normalised by the
+        // single at the same Re and Ca
+        let md = std::fs::read_to_string(dir.join("pairs.md")).unwrap();
+        let lines: Vec<&str> = md.lines().skip(2).collect();
+        assert_eq!(lines.len(), 2, "{md}");
+        assert!(lines[0].starts_with("| 0.35 | 50 | 1 | 32 |") && lines[1].starts_with("| 0.35 | 50 | 0.25 |"), "{md}");
+        let cells: Vec<&str> = lines[0].split('|').map(str::trim).collect();
+        assert_eq!((cells[6], cells[7]), ("1.0350", "1.0385"), "{md}");
+        assert_eq!(cells[15], "single");
+        let csv = std::fs::read_to_string(dir.join("pairs.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 3);
+        // the train's Amax by place rises along the train as built
+        let csv = std::fs::read_to_string(dir.join("train_amax.csv")).unwrap();
+        let a: Vec<f64> = csv.lines().skip(1).map(|l| l.rsplit(',').next().unwrap().parse().unwrap()).collect();
+        assert_eq!(a.len(), 10);
+        assert!(a.windows(2).all(|w| w[1] > w[0]), "{a:?}");
+        // ten capsules, nine gaps
+        let csv = std::fs::read_to_string(dir.join("gaps_train_ca0.35_re50_d1.csv")).unwrap();
+        let gaps: std::collections::BTreeSet<&str> =
+            csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+        assert_eq!(gaps.len(), 9);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
