@@ -1220,7 +1220,12 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
         ));
         return Err(Interrupted(msg).into());
     }
-    out!("done: {:?} after {} steps", summary.stop, summary.steps);
+    if sim.fluid.steps == summary.steps {
+        out!("done: {:?} after {} steps", summary.stop, summary.steps);
+    } else {
+        // a resumed run: the count from t = 0, and this part's (the wall time below is its own)
+        out!("done: {:?} at step {} ({} steps in this part)", summary.stop, sim.fluid.steps, summary.steps);
+    }
     out!("  simulated time        {:.4} a/U0", summary.sim_time);
     out!("  wall time             {:.2} s", summary.wall_seconds);
     out!("  cell updates / s      {:.3e} ({} cells)", summary.cell_updates_per_second, summary.cells);

@@ -447,7 +447,7 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
     let pct = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{:+.2} %", 100.0 * v));
     let csvn = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.6}"));
     let mut md = String::from(
-        "| run | reference | differs in | capsule | max ΔV/V | mean ΔV/V | t0 − t0,ref | Veq | Vmin/Veq | Vmax/Veq | Amax | σ2 max peak | thinnest layer (cells): run, ref |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| run | reference | differs in | capsule | max ΔV/V | mean ΔV/V | t0 − t0,ref | Veq | Vmin/Veq | Vmax/Veq | Amax | σ2 max peak | thinnest layer, cells (a): run; ref |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut csv = String::from(
         "run,reference,differs_in,capsule,v_dev_max,v_dev_mean,dt0,d_v_eq,d_v_min_ratio,d_v_max_ratio,d_a_max,d_sigma2_max_peak,wall_distance_min,wall_distance_min_ref\n",
@@ -477,7 +477,7 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
                 let Some(c) = compare(li, r, lj, q) else { continue };
                 any = true;
                 md += &format!(
-                    "| {} | {} | {differs} | {} | {:.2} % | {:.2} % | {:+.3} | {} | {} | {} | {} | {} | {:.2}, {:.2} |\n",
+                    "| {} | {} | {differs} | {} | {:.2} % | {:.2} % | {:+.3} | {} | {} | {} | {} | {} | {:.2} ({:.3}); {:.2} ({:.3}) |\n",
                     names[i],
                     names[j],
                     r.passage.capsule,
@@ -490,7 +490,9 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
                     pct(Some(c.d_a_max)),
                     pct(Some(c.d_sigma2_peak)),
                     r.passage.wall_distance_min,
-                    q.passage.wall_distance_min
+                    r.passage.wall_distance_min * 2.0 / num(li, "cells_per_diameter"),
+                    q.passage.wall_distance_min,
+                    q.passage.wall_distance_min * 2.0 / num(lj, "cells_per_diameter")
                 );
                 let quote = |s: &str| if s.contains(',') { format!("\"{s}\"") } else { s.to_string() };
                 csv += &format!(
