@@ -530,6 +530,8 @@ pub struct Resolved {
     pub memory_bytes: usize,
     /// Of which the coarsest pressure factor (0 where the coarsest solve runs CG).
     pub coarse_factor_bytes: usize,
+    /// More while a checkpoint is written (the copy of the fluid state; also its file size).
+    pub checkpoint_bytes: usize,
     /// Δt from the CFL number with the developed-flow speed (a/U0).
     pub dt_cfl: f64,
     /// The explicit viscous limit that the implicit scheme does *not* need (for information).
@@ -799,6 +801,9 @@ impl Case {
         // hierarchy stops at 9 cells across, 24 and 48 cells per diameter)
         let coarse_factor_bytes = crate::fluid::multigrid::coarsest_factor_bytes(&geometry)?;
         let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4) + coarse_factor_bytes;
+        // a checkpoint copies the fluid state (velocity, its old value, the old advection term,
+        // the force: 4 × 3 components; pressure and ψ) while it is written
+        let checkpoint_bytes = 8 * cells * 14;
         let re_a = self.re_a();
         // developed flow: |u| + |v| + |w| ≤ 2.1 U0 (duct centreline 2.096), the wall speed gap/2
         // in the shear box
@@ -820,6 +825,7 @@ impl Case {
             coarsest_nz,
             memory_bytes,
             coarse_factor_bytes,
+            checkpoint_bytes,
             dt_cfl,
             dt_viscous_explicit: re_a * h * h / 6.0,
         })
@@ -920,9 +926,10 @@ impl std::fmt::Display for Resolved {
         let mib = |b: usize| b as f64 / (1024.0 * 1024.0);
         writeln!(
             f,
-            "  memory estimate       {:.1} MiB (coarsest pressure factor {:.1} MiB)",
+            "  memory estimate       {:.1} MiB (coarsest pressure factor {:.1} MiB), + {:.1} MiB while a checkpoint is written",
             mib(self.memory_bytes),
-            mib(self.coarse_factor_bytes)
+            mib(self.coarse_factor_bytes),
+            mib(self.checkpoint_bytes)
         )?;
         writeln!(f, "  Re_a = Re/3           {:.6}", self.re_a)?;
         writeln!(f, "  dt (advective CFL)    {:.6} a/U0 at the developed-flow speed", self.dt_cfl)?;

@@ -63,10 +63,7 @@ impl Borrowed<'_> {
     fn encode(&self) -> Result<Vec<u8>> {
         let payload = postcard::to_stdvec(self).map_err(|e| Error::Checkpoint(format!("encoding: {e}")))?;
         let mut out = Vec::with_capacity(HEADER + payload.len());
-        out.extend_from_slice(MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-        out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+        out.extend_from_slice(&header(payload.len() as u64, crc32fast::hash(&payload)));
         out.extend_from_slice(&payload);
         Ok(out)
     }
@@ -189,7 +186,9 @@ impl Checkpoint {
 }
 
 /// Write the checkpoint of `state`, a run of `case` logging to `mcap`, atomically to `path`
-/// ([`Checkpoint::write`] without copying the state).
+/// ([`Checkpoint::write`] without copying the state). The payload is streamed to the file and
+/// the header filled in afterwards, so no copy of the encoded state is held in memory (at 64
+/// cells per diameter the state is over a gigabyte).
 pub fn write(case: &Case, mcap: Option<&Path>, state: &SimState, path: &Path) -> Result<()> {
     let fingerprint = fingerprint(case);
     // absolute, so that a resume from another folder still finds the log
@@ -200,16 +199,63 @@ pub fn write(case: &Case, mcap: Option<&Path>, state: &SimState, path: &Path) ->
         mcap: mcap.as_deref(),
         state,
     };
-    write_bytes(&b.encode()?, path)
+    write_atomically(path, |f| {
+        use std::io::{Seek, SeekFrom};
+        // a placeholder header, the payload through a buffer that counts and checksums it,
+        // then the real header
+        f.write_all(&[0; HEADER])?;
+        let tally = Tally { inner: &mut *f, crc: crc32fast::Hasher::new(), len: 0 };
+        let buf = postcard::to_io(&b, std::io::BufWriter::with_capacity(1 << 20, tally))
+            .map_err(|e| std::io::Error::other(format!("encoding: {e}")))?;
+        let tally = buf.into_inner().map_err(|e| e.into_error())?;
+        let (len, crc) = (tally.len, tally.crc.finalize());
+        f.seek(SeekFrom::Start(0))?;
+        f.write_all(&header(len, crc))
+    })
+}
+
+/// The file header of a payload of `len` bytes with checksum `crc`.
+fn header(len: u64, crc: u32) -> [u8; HEADER] {
+    let mut h = [0; HEADER];
+    let m = MAGIC.len();
+    h[..m].copy_from_slice(MAGIC);
+    h[m..m + 4].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    h[m + 4..m + 12].copy_from_slice(&len.to_le_bytes());
+    h[m + 12..].copy_from_slice(&crc.to_le_bytes());
+    h
+}
+
+/// A writer that counts and checksums what passes through it.
+struct Tally<W> {
+    inner: W,
+    crc: crc32fast::Hasher,
+    len: u64,
+}
+
+impl<W: Write> Write for Tally<W> {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(bytes)?;
+        self.crc.update(&bytes[..n]);
+        self.len += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 fn write_bytes(bytes: &[u8], path: &Path) -> Result<()> {
+    write_atomically(path, |f| f.write_all(bytes))
+}
+
+/// Write `<path>.tmp` with `fill`, sync it, rename it over `path`, sync the folder.
+fn write_atomically(path: &Path, fill: impl FnOnce(&mut std::fs::File) -> std::io::Result<()>) -> Result<()> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = std::path::PathBuf::from(tmp);
     let write = || -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
+        fill(&mut f)?;
         f.sync_all()
     };
     if let Err(e) = write() {
@@ -259,6 +305,23 @@ mod tests {
         let e = Checkpoint::decode(&other, p).unwrap_err().to_string();
         assert!(e.contains(&format!("format version {next}")), "{e}");
         assert!(Checkpoint::decode(b"name = \"t\"", p).unwrap_err().to_string().contains("not a capsule-view"));
+    }
+
+    /// The streamed file is byte for byte the encoded checkpoint.
+    #[test]
+    fn streamed_file_is_the_encoding() {
+        let case = Case::parse(
+            "name = \"t\"\n[physics]\nre = 1.0\n[geometry]\nkind = \"duct\"\nlength = 3.0\n[numerics]\ncells_per_diameter = 4\n[stop]\nt_end = 0.1\n",
+            "t",
+        )
+        .expect("case");
+        let sim = crate::sim::Simulation::from_case(&case).expect("sim");
+        let path = std::env::temp_dir().join(format!("cv_ckpt_stream_{}.ckpt", std::process::id()));
+        write(&case, None, &sim.state(), &path).expect("write");
+        let bytes = std::fs::read(&path).expect("read");
+        std::fs::remove_file(&path).ok();
+        assert_eq!(bytes, Checkpoint::new(&case, None, sim.state()).encode().expect("encode"));
+        assert_eq!(Checkpoint::decode(&bytes, &path).expect("decode").state, sim.state());
     }
 
     #[test]
