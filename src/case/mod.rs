@@ -530,7 +530,7 @@ pub struct Resolved {
     pub memory_bytes: usize,
     /// Of which the coarsest pressure factor (0 where the coarsest solve runs CG).
     pub coarse_factor_bytes: usize,
-    /// More while a checkpoint is written (the copy of the fluid state; also its file size).
+    /// Size of a checkpoint file (the fluid state; the membranes add little).
     pub checkpoint_bytes: usize,
     /// Δt from the CFL number with the developed-flow speed (a/U0).
     pub dt_cfl: f64,
@@ -801,8 +801,9 @@ impl Case {
         // hierarchy stops at 9 cells across, 24 and 48 cells per diameter)
         let coarse_factor_bytes = crate::fluid::multigrid::coarsest_factor_bytes(&geometry)?;
         let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4) + coarse_factor_bytes;
-        // a checkpoint copies the fluid state (velocity, its old value, the old advection term,
-        // the force: 4 × 3 components; pressure and ψ) while it is written
+        // a checkpoint file holds the fluid state (velocity, its old value, the old advection
+        // term, the force: 4 × 3 components; pressure and ψ); it is streamed from the solver's
+        // own arrays, so writing it needs no more memory
         let checkpoint_bytes = 8 * cells * 14;
         let re_a = self.re_a();
         // developed flow: |u| + |v| + |w| ≤ 2.1 U0 (duct centreline 2.096), the wall speed gap/2
@@ -926,7 +927,7 @@ impl std::fmt::Display for Resolved {
         let mib = |b: usize| b as f64 / (1024.0 * 1024.0);
         writeln!(
             f,
-            "  memory estimate       {:.1} MiB (coarsest pressure factor {:.1} MiB), + {:.1} MiB while a checkpoint is written",
+            "  memory estimate       {:.1} MiB (coarsest pressure factor {:.1} MiB); a checkpoint file {:.1} MiB",
             mib(self.memory_bytes),
             mib(self.coarse_factor_bytes),
             mib(self.checkpoint_bytes)

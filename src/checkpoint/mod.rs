@@ -25,7 +25,7 @@
 
 use crate::case::Case;
 use crate::error::{Error, Result};
-use crate::sim::observe::SimState;
+use crate::sim::observe::{SimState, SimStateView};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
@@ -49,16 +49,17 @@ pub struct Checkpoint {
     pub state: SimState,
 }
 
-/// [`Checkpoint`] by reference (the same bytes; writing does not copy the state).
+/// [`Checkpoint`] by reference (the same bytes; writing does not copy the state). `S` is the
+/// state, owned ([`SimState`]) or a view ([`SimStateView`]).
 #[derive(Serialize)]
-struct Borrowed<'a> {
+struct Borrowed<'a, S> {
     program_version: &'a str,
     fingerprint: &'a [(String, String)],
     mcap: Option<&'a str>,
-    state: &'a SimState,
+    state: &'a S,
 }
 
-impl Borrowed<'_> {
+impl<S: Serialize> Borrowed<'_, S> {
     /// The file's bytes (header + payload).
     fn encode(&self) -> Result<Vec<u8>> {
         let payload = postcard::to_stdvec(self).map_err(|e| Error::Checkpoint(format!("encoding: {e}")))?;
@@ -189,7 +190,7 @@ impl Checkpoint {
 /// ([`Checkpoint::write`] without copying the state). The payload is streamed to the file and
 /// the header filled in afterwards, so no copy of the encoded state is held in memory (at 64
 /// cells per diameter the state is over a gigabyte).
-pub fn write(case: &Case, mcap: Option<&Path>, state: &SimState, path: &Path) -> Result<()> {
+pub fn write(case: &Case, mcap: Option<&Path>, state: &SimStateView<'_>, path: &Path) -> Result<()> {
     let fingerprint = fingerprint(case);
     // absolute, so that a resume from another folder still finds the log
     let mcap = mcap.map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string());
@@ -317,7 +318,7 @@ mod tests {
         .expect("case");
         let sim = crate::sim::Simulation::from_case(&case).expect("sim");
         let path = std::env::temp_dir().join(format!("cv_ckpt_stream_{}.ckpt", std::process::id()));
-        write(&case, None, &sim.state(), &path).expect("write");
+        write(&case, None, &sim.view(), &path).expect("write");
         let bytes = std::fs::read(&path).expect("read");
         std::fs::remove_file(&path).ok();
         assert_eq!(bytes, Checkpoint::new(&case, None, sim.state()).encode().expect("encode"));

@@ -155,6 +155,42 @@ pub struct FluidState {
     pub steps: u64,
 }
 
+/// [`FluidState`] by reference: what a checkpoint writes without copying the fields. Its serde
+/// encoding is the same as [`FluidState`]'s (slices and vectors are both sequences), so a file
+/// written from a view reads back as a [`FluidState`].
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct FluidView<'a> {
+    pub vel: [&'a [f64]; 3],
+    pub vel_old: [&'a [f64]; 3],
+    pub adv_old: [&'a [f64]; 3],
+    pub force: [&'a [f64]; 3],
+    pub p: &'a [f64],
+    pub psi: &'a [f64],
+    pub dt_old: Option<f64>,
+    pub drive: f64,
+    pub time: f64,
+    pub steps: u64,
+}
+
+impl FluidView<'_> {
+    /// The owned copy.
+    pub fn to_state(&self) -> FluidState {
+        let v = |a: &[&[f64]; 3]| a.map(<[f64]>::to_vec);
+        FluidState {
+            vel: v(&self.vel),
+            vel_old: v(&self.vel_old),
+            adv_old: v(&self.adv_old),
+            force: v(&self.force),
+            p: self.p.to_vec(),
+            psi: self.psi.to_vec(),
+            dt_old: self.dt_old,
+            drive: self.drive,
+            time: self.time,
+            steps: self.steps,
+        }
+    }
+}
+
 /// The fluid state and its solvers; owns all scratch memory (no allocation in [`Fluid::step`]).
 pub struct Fluid {
     pub geo: Geometry,
@@ -242,13 +278,21 @@ impl Fluid {
 
     /// The state a checkpoint keeps ([`FluidState`]).
     pub fn state(&self) -> FluidState {
-        FluidState {
-            vel: self.vel.clone(),
-            vel_old: self.vel_old.clone(),
-            adv_old: self.adv_old.clone(),
-            force: self.force.clone(),
-            p: self.p.clone(),
-            psi: self.psi.clone(),
+        self.view().to_state()
+    }
+
+    /// The state a checkpoint keeps, by reference ([`FluidView`]).
+    pub fn view(&self) -> FluidView<'_> {
+        fn r(a: &[Vec<f64>; 3]) -> [&[f64]; 3] {
+            [&a[0], &a[1], &a[2]]
+        }
+        FluidView {
+            vel: r(&self.vel),
+            vel_old: r(&self.vel_old),
+            adv_old: r(&self.adv_old),
+            force: r(&self.force),
+            p: &self.p,
+            psi: &self.psi,
             dt_old: self.dt_old,
             drive: self.drive,
             time: self.time,

@@ -12,7 +12,7 @@ pub mod rerun_sink;
 use crate::diagnostics::{CapsuleScalars, FluidScalars, MidPlane};
 use crate::error::Result;
 use crate::fluid::grid::Geometry;
-use crate::sim::observe::{MeshFrame, Observer, SimState, Wants};
+use crate::sim::observe::{MeshFrame, Observer, SimState, SimStateView, Wants};
 use mcap_sink::McapSink;
 use rerun_sink::RerunSink;
 
@@ -163,9 +163,9 @@ impl Observer for Recorders {
         Ok(())
     }
 
-    fn checkpoint(&mut self, state: &SimState) -> Result<()> {
+    fn checkpoint(&mut self, state: &SimStateView<'_>) -> Result<()> {
         if let Some(mem) = self.checkpoint_memory.as_mut() {
-            mem.push(state.clone());
+            mem.push(state.to_state());
         }
         if self.checkpoint.is_none() {
             return Ok(());

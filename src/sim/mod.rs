@@ -48,7 +48,7 @@ use crate::error::{Error, Result};
 use crate::fluid::grid::Status;
 use crate::fluid::{slot_position, Fluid, FluidConfig};
 use crate::scene::{profile::DuctProfile, walls::wall_distance, W};
-use observe::{MeshFrame, Observer, SimState, Wants};
+use observe::{MeshFrame, Observer, SimState, SimStateView, Wants};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
@@ -402,10 +402,15 @@ impl Simulation {
         }
     }
 
-    /// The state a checkpoint keeps ([`SimState`]).
+    /// The state a checkpoint keeps ([`SimState`]), copied.
     pub fn state(&self) -> SimState {
+        self.view().to_state()
+    }
+
+    /// The state a checkpoint keeps, the fluid fields by reference.
+    pub fn view(&self) -> SimStateView<'_> {
         SimState {
-            fluid: self.fluid.state(),
+            fluid: self.fluid.view(),
             capsules: self.capsules.iter().map(Capsule::state).collect(),
             released: self.release.as_ref().map(|r| r.released),
             exits: self.exits.clone(),
@@ -473,8 +478,7 @@ impl Simulation {
                 self.next_checkpoint += every;
             }
         }
-        let state = self.state();
-        obs.checkpoint(&state)
+        obs.checkpoint(&self.view())
     }
 
     /// The spectral membrane limit: every capsule's rate Λ re-estimated when due (and at once

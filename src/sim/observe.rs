@@ -52,7 +52,7 @@ pub trait Observer {
     }
     /// The run's state after a whole step whose outputs have all been handed over
     /// (`--checkpoint-every`, the end of a run that checkpoints, an interrupt).
-    fn checkpoint(&mut self, _state: &SimState) -> Result<()> {
+    fn checkpoint(&mut self, _state: &SimStateView<'_>) -> Result<()> {
         Ok(())
     }
 }
@@ -72,10 +72,13 @@ pub struct MeshFrame<'a> {
     pub outline: &'a [[f64; 4]],
 }
 
-/// Everything a run needs to continue bit for bit (checkpoints, [`crate::checkpoint`]).
+/// Everything a run needs to continue bit for bit (checkpoints, [`crate::checkpoint`]). `F` is
+/// the fluid part: owned ([`crate::fluid::FluidState`], what a checkpoint reads back) or by
+/// reference ([`SimStateView`], what a running simulation hands to [`Observer::checkpoint`]
+/// without copying its fields); both encode to the same bytes.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SimState {
-    pub fluid: crate::fluid::FluidState,
+pub struct SimState<F = crate::fluid::FluidState> {
+    pub fluid: F,
     pub capsules: Vec<crate::capsule::CapsuleState>,
     /// Capsules released so far (release protocol).
     pub released: Option<usize>,
@@ -88,4 +91,34 @@ pub struct SimState {
     pub max_near_wall: usize,
     pub next_spectrum: f64,
     pub spectrum_every: f64,
+}
+
+/// [`SimState`] with the fluid fields by reference.
+pub type SimStateView<'a> = SimState<crate::fluid::FluidView<'a>>;
+
+impl<F> SimState<F> {
+    /// The same state with the fluid part replaced by `f(fluid)`.
+    pub fn map_fluid<G>(self, f: impl FnOnce(F) -> G) -> SimState<G> {
+        SimState {
+            fluid: f(self.fluid),
+            capsules: self.capsules,
+            released: self.released,
+            exits: self.exits,
+            next_slice: self.next_slice,
+            next_mesh: self.next_mesh,
+            next_checkpoint: self.next_checkpoint,
+            dt_limit: self.dt_limit,
+            dt_prev: self.dt_prev,
+            max_near_wall: self.max_near_wall,
+            next_spectrum: self.next_spectrum,
+            spectrum_every: self.spectrum_every,
+        }
+    }
+}
+
+impl SimStateView<'_> {
+    /// The owned copy.
+    pub fn to_state(&self) -> SimState {
+        self.clone().map_fluid(|f| f.to_state())
+    }
 }
