@@ -2,7 +2,7 @@
 # Issue 22, item 2: the study's checks at 32 cells per diameter (study weighting, half grid).
 # Release distance: Dc = 15 and 60 at Ca 0.35, Re 50 (Dc = 30 is corner_single_ca0.35_re50 of
 # benches/study32.sh); grid: 64 cells per diameter with a 10242-node membrane (its case file says
-# why level 5), about 2.5 GB estimated (`check`), ~9500 steps of ~2 s on 2 cores. Resumable like
+# why level 5), 2.9 GB measured, ~9600 steps of 1.3 s on 2 cores (~3.5 h). Resumable like
 # study32.sh: rerun after an interruption; each case that ends leaves its compact log and marker
 # in docs/results/checks32/ (commit them).
 set -euo pipefail
