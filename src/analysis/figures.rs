@@ -16,8 +16,9 @@
 //!   capsule of a run that differs from it only in resolution (cells per diameter and membrane
 //!   level, the finer one the reference) or only in the release distance Dc (the longer one the
 //!   reference): the largest and the mean relative deviation of the speed over the passage
-//!   window [t0 − 5, t0 + 10], the two curves aligned at their own t0, and the relative
-//!   differences of the passage metrics ([`compare`]).
+//!   window [t0 − 5, t0 + 10], the two curves aligned at their own t0 (and, between runs of the
+//!   same release, also at equal t), and the relative differences of the passage metrics
+//!   ([`compare`]).
 //!
 //! Every chart's data is written beside it as `<stem>.csv` ([`super::plots::chart_csv`]).
 
@@ -385,6 +386,10 @@ pub struct Comparison {
     /// run in [t0 − 5, t0 + 10].
     pub v_dev_max: f64,
     pub v_dev_mean: f64,
+    /// The same at equal times t (no alignment at t0), for runs with the same clock (the same
+    /// release): None when compared across release distances.
+    pub v_dev_max_same_t: Option<f64>,
+    pub v_dev_mean_same_t: Option<f64>,
     /// t0 − t0,ref (a/U0).
     pub dt0: f64,
     /// Relative differences (run − reference)/reference of Veq, Vmin/Veq, Vmax/Veq, Amax and the
@@ -396,29 +401,39 @@ pub struct Comparison {
     pub d_sigma2_peak: f64,
 }
 
-/// Compare the passage `r` (log `log`) with the reference passage `q` (log `qlog`).
-pub fn compare(log: &Log, r: &Row, qlog: &Log, q: &Row) -> Option<Comparison> {
+/// Compare the passage `r` (log `log`) with the reference passage `q` (log `qlog`);
+/// `same_clock`: the two runs released their capsules at the same times, so that equal t is
+/// also compared.
+pub fn compare(log: &Log, r: &Row, qlog: &Log, q: &Row, same_clock: bool) -> Option<Comparison> {
     let sp = |l: &'_ Log, row: &Row| l.series.get(&format!("capsule/{}/speed", row.passage.capsule)).cloned();
     let (v, vr) = (sp(log, r)?, sp(qlog, q)?);
     let (t0, t0r) = (r.passage.t0, q.passage.t0);
-    let devs: Vec<f64> =
+    // relative deviations over the run's passage window, the reference read at t + shift
+    let devs = |shift: f64| -> Vec<f64> {
         v.t.iter()
             .zip(&v.v)
             .filter(|(t, _)| **t >= t0 - EQ_LEAD && **t <= t0 + OVERSHOOT_WINDOW)
             .filter_map(|(t, x)| {
-                let y = value_at(&vr, t - t0 + t0r)?;
+                let y = value_at(&vr, t + shift)?;
                 Some((x - y).abs() / y)
             })
-            .collect();
-    if devs.is_empty() {
+            .collect()
+    };
+    let max_mean = |d: &[f64]| (d.iter().copied().fold(0.0, f64::max), d.iter().sum::<f64>() / d.len() as f64);
+    let aligned = devs(t0r - t0);
+    if aligned.is_empty() {
         return None;
     }
+    let (v_dev_max, v_dev_mean) = max_mean(&aligned);
+    let same_t = if same_clock { Some(devs(0.0)).filter(|d| !d.is_empty()).map(|d| max_mean(&d)) } else { None };
     let rel = |a: f64, b: f64| (a - b) / b;
     let opt = |a: Option<f64>, b: Option<f64>| Some(rel(a?, b?));
     let (p, pr) = (&r.passage, &q.passage);
     Some(Comparison {
-        v_dev_max: devs.iter().copied().fold(0.0, f64::max),
-        v_dev_mean: devs.iter().sum::<f64>() / devs.len() as f64,
+        v_dev_max,
+        v_dev_mean,
+        v_dev_max_same_t: same_t.map(|d| d.0),
+        v_dev_mean_same_t: same_t.map(|d| d.1),
         dt0: t0 - t0r,
         d_v_eq: opt(p.v_eq, pr.v_eq),
         d_v_min_ratio: opt(p.v_min_ratio, pr.v_min_ratio),
@@ -447,10 +462,10 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
     let pct = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{:+.2} %", 100.0 * v));
     let csvn = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.6}"));
     let mut md = String::from(
-        "| run | reference | differs in | capsule | max ΔV/V | mean ΔV/V | t0 − t0,ref | Veq | Vmin/Veq | Vmax/Veq | Amax | σ2 max peak | thinnest layer, cells (a): run; ref |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| run | reference | differs in | capsule | max / mean ΔV/V, aligned at t0 | at equal t | t0 − t0,ref | Veq | Vmin/Veq | Vmax/Veq | Amax | σ2 max peak | thinnest layer, cells (a): run; ref |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut csv = String::from(
-        "run,reference,differs_in,capsule,v_dev_max,v_dev_mean,dt0,d_v_eq,d_v_min_ratio,d_v_max_ratio,d_a_max,d_sigma2_max_peak,wall_distance_min,wall_distance_min_ref\n",
+        "run,reference,differs_in,capsule,v_dev_max,v_dev_mean,v_dev_max_same_t,v_dev_mean_same_t,dt0,d_v_eq,d_v_min_ratio,d_v_max_ratio,d_a_max,d_sigma2_max_peak,wall_distance_min,wall_distance_min_ref\n",
     );
     let mut any = false;
     for (i, (pi, li)) in runs.iter().enumerate() {
@@ -474,15 +489,18 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
                 let Some(q) = rows.iter().find(|q| q.run == rj && q.passage.capsule == r.passage.capsule) else {
                     continue;
                 };
-                let Some(c) = compare(li, r, lj, q) else { continue };
+                let Some(c) = compare(li, r, lj, q, differs == "resolution") else { continue };
                 any = true;
                 md += &format!(
-                    "| {} | {} | {differs} | {} | {:.2} % | {:.2} % | {:+.3} | {} | {} | {} | {} | {} | {:.2} ({:.3}); {:.2} ({:.3}) |\n",
+                    "| {} | {} | {differs} | {} | {:.2} % / {:.2} % | {} | {:+.3} | {} | {} | {} | {} | {} | {:.2} ({:.3}); {:.2} ({:.3}) |\n",
                     names[i],
                     names[j],
                     r.passage.capsule,
                     100.0 * c.v_dev_max,
                     100.0 * c.v_dev_mean,
+                    c.v_dev_max_same_t
+                        .zip(c.v_dev_mean_same_t)
+                        .map_or("—".to_string(), |(a, b)| format!("{:.2} % / {:.2} %", 100.0 * a, 100.0 * b)),
                     c.dt0,
                     pct(c.d_v_eq),
                     pct(c.d_v_min_ratio),
@@ -496,12 +514,14 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
                 );
                 let quote = |s: &str| if s.contains(',') { format!("\"{s}\"") } else { s.to_string() };
                 csv += &format!(
-                    "{},{},{differs},{},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.4},{:.4}\n",
+                    "{},{},{differs},{},{:.6},{:.6},{},{},{:.6},{},{},{},{:.6},{:.6},{:.4},{:.4}\n",
                     quote(&names[i]),
                     quote(&names[j]),
                     r.passage.capsule,
                     c.v_dev_max,
                     c.v_dev_mean,
+                    csvn(c.v_dev_max_same_t),
+                    csvn(c.v_dev_mean_same_t),
                     c.dt0,
                     csvn(c.d_v_eq),
                     csvn(c.d_v_min_ratio),
@@ -648,7 +668,9 @@ mod tests {
         assert!(f[0].contains("16 cpd") && f[1].contains("32 cpd") && f[2] == "resolution", "{cmp}");
         let x = |i: usize| f[i].parse::<f64>().unwrap();
         assert!((x(4) - 0.01).abs() < 1e-6 && (x(5) - 0.01).abs() < 1e-6, "{cmp}");
-        assert!(x(6).abs() < 1e-9 && (x(7) - 0.01).abs() < 1e-6 && x(8).abs() < 1e-9 && x(10).abs() < 1e-12, "{cmp}");
+        // same release, same clock: the deviation at equal t is the same 1 %
+        assert!((x(6) - 0.01).abs() < 1e-6 && (x(7) - 0.01).abs() < 1e-6, "{cmp}");
+        assert!(x(8).abs() < 1e-9 && (x(9) - 0.01).abs() < 1e-6 && x(10).abs() < 1e-9 && x(12).abs() < 1e-12, "{cmp}");
         // the pair table: d0 descending, the leader's and the follower's Amax, normalised by the
         // single at the same Re and Ca
         let md = std::fs::read_to_string(dir.join("pairs.md")).unwrap();
