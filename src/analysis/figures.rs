@@ -37,8 +37,57 @@ fn distinct(rows: &[&Row], key: impl Fn(&Row) -> Option<f64>) -> Vec<f64> {
     v
 }
 
+/// A figure of a passage series against t − t0.
+pub(crate) struct TimeFigure {
+    pub stem: &'static str,
+    /// The capsule series (`capsule/<id>/<series>`).
+    pub series: &'static str,
+    /// Divided by the row's Veq reference (else plotted as logged).
+    pub by_v_ref: bool,
+    pub title: &'static str,
+    pub y_label: &'static str,
+}
+
+/// The passage figures of the report and of the study's set: speed, reduced area, σ2 max and
+/// mean (the study's fixed-Ca figures use the first two).
+pub(crate) const TIME_FIGURES: [TimeFigure; 4] = [
+    TimeFigure {
+        stem: "velocity",
+        series: "speed",
+        by_v_ref: true,
+        title: "Capsule speed through the corner",
+        y_label: "V / Veq",
+    },
+    TimeFigure {
+        stem: "area",
+        series: "reduced_area",
+        by_v_ref: false,
+        title: "Reduced membrane area",
+        y_label: "A = area / 4πa²",
+    },
+    TimeFigure {
+        stem: "sigma2_max",
+        series: "sigma2_max",
+        by_v_ref: false,
+        title: "Largest principal tension, maximum",
+        y_label: "σ2 max (Gs)",
+    },
+    TimeFigure {
+        stem: "sigma2_mean",
+        series: "sigma2_mean",
+        by_v_ref: false,
+        title: "Largest principal tension, area-weighted mean",
+        y_label: "σ2 mean (Gs)",
+    },
+];
+
+/// Index in `runs` of the run a summary row belongs to.
+pub(crate) fn run_index(runs: &[(PathBuf, Log)], r: &Row) -> Option<usize> {
+    runs.iter().position(|(p, _)| p.display().to_string() == r.run)
+}
+
 /// Write a chart unless it has no points; record its stem.
-fn emit(dir: &Path, stem: &str, chart: &Chart<'_>, written: &mut Vec<String>) -> Result<()> {
+pub(crate) fn emit(dir: &Path, stem: &str, chart: &Chart<'_>, written: &mut Vec<String>) -> Result<()> {
     if chart.curves.iter().all(|c| c.points.is_empty()) {
         return Ok(());
     }
@@ -47,7 +96,8 @@ fn emit(dir: &Path, stem: &str, chart: &Chart<'_>, written: &mut Vec<String>) ->
     Ok(())
 }
 
-fn time_chart<'a>(title: &'a str, y: &'a str, curves: &'a [Curve]) -> Chart<'a> {
+/// A chart against t − t0.
+pub(crate) fn time_chart<'a>(title: &'a str, y: &'a str, curves: &'a [Curve]) -> Chart<'a> {
     Chart {
         title,
         x_label: "t − t0 (a/U0), t0 = time of Vmin",
@@ -70,7 +120,7 @@ pub struct Written {
 /// [`super::report::run_labels`]) into `dir`.
 pub fn write_study_figures(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String]) -> Result<Written> {
     let mut out = Written::default();
-    let run_of = |r: &Row| runs.iter().position(|(p, _)| p.display().to_string() == r.run);
+    let run_of = |r: &Row| run_index(runs, r);
     let singles: Vec<&Row> = rows.iter().filter(|r| r.count == Some(1)).collect();
     singles_at_fixed_parameter(dir, runs, &singles, names, &run_of, &mut out.charts)?;
     ratios_against_re(dir, &singles, &mut out.charts)?;
@@ -110,41 +160,32 @@ fn singles_at_fixed_parameter(
             .collect();
         labelled
     };
-    let curves = |g: &[(&Row, String)], q: &str, by_vref: bool| -> Vec<Curve> {
+    let curves = |g: &[(&Row, String)], f: &TimeFigure| -> Vec<Curve> {
         g.iter()
             .filter_map(|(r, label)| {
                 let log = &runs[run_of(r)?].1;
-                let scale = if by_vref { r.passage.v_ref? } else { 1.0 };
-                passage_curve(log, r, q, scale, label.clone())
+                let scale = if f.by_v_ref { r.passage.v_ref? } else { 1.0 };
+                passage_curve(log, r, f.series, scale, label.clone())
             })
             .collect()
     };
-    for re in res {
-        let g = group(&|r| r.re, re, &|r| r.ca, "Ca");
-        let figs = [
-            ("velocity", "speed", true, "Capsule speed through the corner", "V / Veq"),
-            ("area", "reduced_area", false, "Reduced membrane area", "A = area / 4πa²"),
-            ("sigma2_max", "sigma2_max", false, "Largest principal tension, maximum", "σ2 max (Gs)"),
-            ("sigma2_mean", "sigma2_mean", false, "Largest principal tension, area-weighted mean", "σ2 mean (Gs)"),
-        ];
-        for (stem, q, by_vref, title, y) in figs {
-            let c = curves(&g, q, by_vref);
-            let title = format!("{title}, Re = {re}");
-            emit(dir, &format!("{stem}_re{re}"), &time_chart(&title, y, &c), written)?;
+    type Key = fn(&Row) -> Option<f64>;
+    // one figure of each of `figs` per value of `fixed`, the values of `other` as curves
+    let mut per_value = |values: Vec<f64>, fixed: Key, other: Key, syms: (&str, &str), figs: &[TimeFigure]| {
+        for v in values {
+            let g = group(&fixed, v, &other, syms.1);
+            for f in figs {
+                let c = curves(&g, f);
+                let title = format!("{}, {} = {v}", f.title, syms.0);
+                let stem = format!("{}_{}{v}", f.stem, syms.0.to_lowercase());
+                emit(dir, &stem, &time_chart(&title, f.y_label, &c), written)?;
+            }
         }
-    }
-    for ca in cas {
-        let g = group(&|r| r.ca, ca, &|r| r.re, "Re");
-        let figs = [
-            ("velocity", "speed", true, "Capsule speed through the corner", "V / Veq"),
-            ("area", "reduced_area", false, "Reduced membrane area", "A = area / 4πa²"),
-        ];
-        for (stem, q, by_vref, title, y) in figs {
-            let c = curves(&g, q, by_vref);
-            let title = format!("{title}, Ca = {ca}");
-            emit(dir, &format!("{stem}_ca{ca}"), &time_chart(&title, y, &c), written)?;
-        }
-    }
+        Ok::<(), Error>(())
+    };
+    // at each Re the four figures; at each Ca speed and area
+    per_value(res, |r| r.re, |r| r.ca, ("Re", "Ca"), &TIME_FIGURES)?;
+    per_value(cas, |r| r.ca, |r| r.re, ("Ca", "Re"), &TIME_FIGURES[..2])?;
     Ok(())
 }
 

@@ -225,64 +225,26 @@ pub(crate) fn passage_curve(log: &Log, r: &Row, q: &str, scale: f64, label: Stri
 /// membrane sections of every run, then the study's figures and tables
 /// ([`super::figures`]). Returns the chart stems and table files written.
 pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<super::figures::Written> {
+    use super::figures::{emit, run_index, time_chart, TIME_FIGURES};
     use super::plots::{write_chart, Chart, Curve};
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let names = run_labels(runs);
-    let run_of = |r: &Row| runs.iter().position(|(p, _)| p.display().to_string() == r.run);
+    let run_of = |r: &Row| run_index(runs, r);
     let log_of = |r: &Row| run_of(r).map(|i| &runs[i].1);
     let name_of = |r: &Row| run_of(r).map(|i| names[i].clone()).unwrap_or_else(|| r.case.clone());
     let several = |r: &Row| rows.iter().filter(|q| q.run == r.run).count() > 1;
     let label = |r: &Row| if several(r) { format!("{} #{}", name_of(r), r.passage.capsule) } else { name_of(r) };
-    let curves = |q: &str, scale: &dyn Fn(&Row) -> Option<f64>| -> Vec<Curve> {
-        rows.iter().filter_map(|r| passage_curve(log_of(r)?, r, q, scale(r)?, label(r))).collect()
-    };
     let mut written = Vec::new();
-    let mut chart = |stem: &str, title: &str, x: &str, y: &str, c: &[Curve], markers: bool, outline| -> Result<()> {
-        if c.iter().all(|k| k.points.is_empty()) {
-            return Ok(());
-        }
-        let ch = Chart { title, x_label: x, y_label: y, curves: c, markers, duct_outline: outline, view: None };
-        write_chart(dir, stem, &ch)?;
-        written.push(stem.to_string());
-        Ok(())
-    };
-    let tx = "t − t0 (a/U0), t0 = time of Vmin";
-    chart(
-        "velocity",
-        "Capsule speed through the corner",
-        tx,
-        "V / Veq",
-        &curves("speed", &|r| r.passage.v_ref),
-        false,
-        None,
-    )?;
-    chart(
-        "area",
-        "Reduced membrane area",
-        tx,
-        "A = area / 4πa²",
-        &curves("reduced_area", &|_| Some(1.0)),
-        false,
-        None,
-    )?;
-    chart(
-        "sigma2_max",
-        "Largest principal tension, maximum",
-        tx,
-        "σ2 max (Gs)",
-        &curves("sigma2_max", &|_| Some(1.0)),
-        false,
-        None,
-    )?;
-    chart(
-        "sigma2_mean",
-        "Largest principal tension, area-weighted mean",
-        tx,
-        "σ2 mean (Gs)",
-        &curves("sigma2_mean", &|_| Some(1.0)),
-        false,
-        None,
-    )?;
+    for f in &TIME_FIGURES {
+        let curves: Vec<Curve> = rows
+            .iter()
+            .filter_map(|r| {
+                let scale = if f.by_v_ref { r.passage.v_ref? } else { 1.0 };
+                passage_curve(log_of(r)?, r, f.series, scale, label(r))
+            })
+            .collect();
+        emit(dir, f.stem, &time_chart(f.title, f.y_label, &curves), &mut written)?;
+    }
     // interspacings of every run
     let mut d = Vec::new();
     for ((_, log), case) in runs.iter().zip(&names) {
@@ -291,8 +253,17 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
             d.push(Curve::line(format!("{case} d{i}"), s.t.iter().copied().zip(s.v.iter().copied()).collect()));
         }
     }
-    chart("interspacing", "Interspacing of neighbours", "t (a/U0)", "d = |xc_i − xc_i+1| / 2a − 1", &d, false, None)?;
-    // trajectories in the mid-plane (written directly: `chart` borrows `written`)
+    let ch = Chart {
+        title: "Interspacing of neighbours",
+        x_label: "t (a/U0)",
+        y_label: "d = |xc_i − xc_i+1| / 2a − 1",
+        curves: &d,
+        markers: false,
+        duct_outline: None,
+        view: None,
+    };
+    emit(dir, "interspacing", &ch, &mut written)?;
+    // trajectories in the mid-plane
     let mut sections: Vec<String> = Vec::new();
     let mut tr = Vec::new();
     let mut arms = None;

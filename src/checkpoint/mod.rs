@@ -68,6 +68,24 @@ impl<S: Serialize> Borrowed<'_, S> {
         out.extend_from_slice(&payload);
         Ok(out)
     }
+
+    /// Write the file atomically ([`write_atomically`]), streaming the payload: a placeholder
+    /// header, the payload through a buffer that counts and checksums it, then the real
+    /// header. No copy of the encoded state is held in memory (at 64 cells per diameter the
+    /// state is over a gigabyte); the bytes are those of [`Borrowed::encode`].
+    fn write(&self, path: &Path) -> Result<()> {
+        write_atomically(path, |f| {
+            use std::io::{Seek, SeekFrom};
+            f.write_all(&[0; HEADER])?;
+            let tally = Tally { inner: &mut *f, crc: crc32fast::Hasher::new(), len: 0 };
+            let buf = postcard::to_io(self, std::io::BufWriter::with_capacity(1 << 20, tally))
+                .map_err(|e| std::io::Error::other(format!("encoding: {e}")))?;
+            let tally = buf.into_inner().map_err(|e| e.into_error())?;
+            let (len, crc) = (tally.len, tally.crc.finalize());
+            f.seek(SeekFrom::Start(0))?;
+            f.write_all(&header(len, crc))
+        })
+    }
 }
 
 /// The parts of a case that decide its trajectory, as (section, canonical text): name,
@@ -101,15 +119,18 @@ impl Checkpoint {
         }
     }
 
-    /// The file's bytes (header + payload).
-    pub fn encode(&self) -> Result<Vec<u8>> {
+    fn borrowed(&self) -> Borrowed<'_, SimState> {
         Borrowed {
             program_version: &self.program_version,
             fingerprint: &self.fingerprint,
             mcap: self.mcap.as_deref(),
             state: &self.state,
         }
-        .encode()
+    }
+
+    /// The file's bytes (header + payload).
+    pub fn encode(&self) -> Result<Vec<u8>> {
+        self.borrowed().encode()
     }
 
     /// Parse and verify a checkpoint file's bytes (`path` names it in the errors).
@@ -182,37 +203,19 @@ impl Checkpoint {
 
     /// Write atomically: `<path>.tmp`, synced, renamed over `path`, folder synced.
     pub fn write(&self, path: &Path) -> Result<()> {
-        write_bytes(&self.encode()?, path)
+        self.borrowed().write(path)
     }
 }
 
 /// Write the checkpoint of `state`, a run of `case` logging to `mcap`, atomically to `path`
-/// ([`Checkpoint::write`] without copying the state). The payload is streamed to the file and
-/// the header filled in afterwards, so no copy of the encoded state is held in memory (at 64
-/// cells per diameter the state is over a gigabyte).
+/// ([`Checkpoint::write`] without copying the state: the fluid fields are serialised from the
+/// solver's own arrays).
 pub fn write(case: &Case, mcap: Option<&Path>, state: &SimStateView<'_>, path: &Path) -> Result<()> {
     let fingerprint = fingerprint(case);
     // absolute, so that a resume from another folder still finds the log
     let mcap = mcap.map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string());
-    let b = Borrowed {
-        program_version: env!("CARGO_PKG_VERSION"),
-        fingerprint: &fingerprint,
-        mcap: mcap.as_deref(),
-        state,
-    };
-    write_atomically(path, |f| {
-        use std::io::{Seek, SeekFrom};
-        // a placeholder header, the payload through a buffer that counts and checksums it,
-        // then the real header
-        f.write_all(&[0; HEADER])?;
-        let tally = Tally { inner: &mut *f, crc: crc32fast::Hasher::new(), len: 0 };
-        let buf = postcard::to_io(&b, std::io::BufWriter::with_capacity(1 << 20, tally))
-            .map_err(|e| std::io::Error::other(format!("encoding: {e}")))?;
-        let tally = buf.into_inner().map_err(|e| e.into_error())?;
-        let (len, crc) = (tally.len, tally.crc.finalize());
-        f.seek(SeekFrom::Start(0))?;
-        f.write_all(&header(len, crc))
-    })
+    Borrowed { program_version: env!("CARGO_PKG_VERSION"), fingerprint: &fingerprint, mcap: mcap.as_deref(), state }
+        .write(path)
 }
 
 /// The file header of a payload of `len` bytes with checksum `crc`.
@@ -243,10 +246,6 @@ impl<W: Write> Write for Tally<W> {
     fn flush(&mut self) -> std::io::Result<()> {
         self.inner.flush()
     }
-}
-
-fn write_bytes(bytes: &[u8], path: &Path) -> Result<()> {
-    write_atomically(path, |f| f.write_all(bytes))
 }
 
 /// Write `<path>.tmp` with `fill`, sync it, rename it over `path`, sync the folder.
