@@ -89,6 +89,10 @@ done
 # level 4 would leave 2.2 h between nodes, wider than the kernel's reach of 2 h
 write "corner_grid32_ca0.35_re50" "Grid check of the study: Ca = 0.35, Re = 50 at 32 cells per diameter, 2562-node membrane." 50 0.35 1 0 30 60 32
 write "corner_grid64_ca0.35_re50" "Grid check of the study: Ca = 0.35, Re = 50 at 64 cells per diameter, 10242-node membrane." 50 0.35 1 0 30 60 64 "" 5
+# the same at the release check's Dc = 15 (compared with corner_release_dc15_ca0.35_re50): 8.0 M
+# cells and ~7000 steps instead of 10.2 M and ~9600 (measured 2.36 s per step here, so still
+# longer than a working session; docs/results.md §5)
+write "corner_grid64_dc15_ca0.35_re50" "Grid check at Dc = 15: Ca = 0.35, Re = 50 at 64 cells per diameter, 10242-node membrane, released Dc = 15 a before the corner." 50 0.35 1 0 15 45 64 "" 5
 for dc in 15 30 60; do
   write "corner_release_dc${dc}_ca0.35_re50" "Release check of the study: Ca = 0.35, Re = 50, released Dc = $dc a before the corner." 50 0.35 1 0 "$dc" $((dc + 30))
 done

@@ -13,7 +13,9 @@
 //!   it again would stop at the same step, so it is not rerun.
 //!
 //! A case with a `.done` marker and an MCAP log that reads back whole is skipped by a later
-//! sweep. Any other case runs; if its checkpoint exists, belongs to the same case (the
+//! sweep, and so is one whose marker and compact log are in the `--results` folder (the
+//! committed results of a fresh checkout, which has none of the recordings). Any other case
+//! runs; if its checkpoint exists, belongs to the same case (the
 //! checkpoint's fingerprint) and lies before t_end, the run **resumes** from it (`--resume`)
 //! instead of starting again, writing `OUT/<name>.resume-<step>.{rrd,mcap}`; the resumed MCAP
 //! starts with the earlier log's messages up to the checkpoint, so when the case ends it is
@@ -143,14 +145,23 @@ pub fn plan(cases: &[PathBuf], out: &Path, over: &Overrides) -> Result<Vec<Job>>
     Ok(jobs)
 }
 
-/// Whether a job's outputs are complete (module docs).
-pub fn is_complete(job: &Job) -> bool {
-    job.done.is_file() && replay::read(&job.mcap).is_ok_and(|l| !l.truncated)
+/// The `.done` marker that makes a job complete (module docs): its own in the output folder, or
+/// else the one published into the results folder beside a compact log that reads back whole
+/// (a fresh checkout has the committed results but none of the recordings). `None`: the job
+/// still has to run.
+pub fn completed_marker(job: &Job, results_dir: Option<&Path>) -> Option<PathBuf> {
+    let whole = |mcap: &Path| replay::read(mcap).is_ok_and(|l| !l.truncated);
+    if job.done.is_file() && whole(&job.mcap) {
+        return Some(job.done.clone());
+    }
+    let dir = results_dir?;
+    let done = dir.join(format!("{}.done", job.case.name));
+    (done.is_file() && whole(&dir.join(format!("{}.mcap", job.case.name)))).then_some(done)
 }
 
 /// The outcome line of a `.done` marker (its first line, without `outcome: `).
-pub fn recorded_outcome(job: &Job) -> String {
-    let text = std::fs::read_to_string(&job.done).unwrap_or_default();
+pub fn recorded_outcome(marker: &Path) -> String {
+    let text = std::fs::read_to_string(marker).unwrap_or_default();
     let first = text.lines().next().unwrap_or("");
     first.strip_prefix("outcome: ").unwrap_or("complete (no outcome line)").to_string()
 }
@@ -161,8 +172,8 @@ pub fn number_after(text: &str, key: &str) -> Option<f64> {
 }
 
 /// Wall time over all parts (s) and peak memory (MB) that a case's `.done` marker records.
-pub fn recorded_costs(job: &Job) -> (Option<f64>, Option<f64>) {
-    let text = std::fs::read_to_string(&job.done).unwrap_or_default();
+pub fn recorded_costs(marker: &Path) -> (Option<f64>, Option<f64>) {
+    let text = std::fs::read_to_string(marker).unwrap_or_default();
     (number_after(&text, "sweep wall time"), number_after(&text, "peak memory"))
 }
 
@@ -342,9 +353,11 @@ pub fn run(
     let threads = (cores / jobs.max(1)).max(1);
     // what each job still has to do: nothing (complete), all of it, or the rest after its
     // checkpoint
+    let markers: Vec<Option<PathBuf>> = list.iter().map(|j| completed_marker(j, results_dir)).collect();
     let starts: Vec<Option<Option<(u64, f64)>>> = list
         .iter()
-        .map(|j| if is_complete(j) { None } else { Some(checkpoint_every.and_then(|_| resume_point(j))) })
+        .zip(&markers)
+        .map(|(j, m)| if m.is_some() { None } else { Some(checkpoint_every.and_then(|_| resume_point(j))) })
         .collect();
     let weight: Vec<f64> =
         list.iter().zip(&starts).map(|(j, st)| st.map_or(0.0, |r| work(j, r.map_or(0.0, |(_, t)| t)))).collect();
@@ -360,13 +373,15 @@ pub fn run(
     let results: Arc<Mutex<Vec<Option<Outcome>>>> = Arc::new(Mutex::new(vec![None; list.len()]));
     std::thread::scope(|s| {
         for _ in 0..jobs.max(1) {
-            let (queue, results, multi, progress, starts) =
-                (queue.clone(), results.clone(), &multi, &progress, &starts);
+            let (queue, results, multi, progress, starts, markers) =
+                (queue.clone(), results.clone(), &multi, &progress, &starts, &markers);
             s.spawn(move || loop {
                 let Some(i) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { return };
                 let job = &list[i];
                 let mut outcome = match starts[i] {
-                    None => Outcome::Skipped { recorded: recorded_outcome(job) },
+                    None => Outcome::Skipped {
+                        recorded: markers[i].as_deref().map_or_else(|| "unknown".into(), recorded_outcome),
+                    },
                     Some(resume) => {
                         let case_bar = multi.add(indicatif::ProgressBar::new(1000));
                         case_bar.set_style(style("  {prefix:40} {bar:30} {msg}"));

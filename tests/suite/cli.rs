@@ -401,4 +401,14 @@ fn sweep_resumes_from_checkpoints_and_records_stops() {
     assert!(again.status.success());
     assert_eq!(s2.matches("skipped, already").count(), 2, "{s2}");
     assert!(s2.contains("skipped, already stopped — "), "{s2}");
+    // a fresh checkout: the committed results without the recordings; nothing runs again, and
+    // the table keeps the recorded outcomes and costs
+    std::fs::remove_dir_all(&out_dir).unwrap();
+    let fresh = go();
+    let s3 = String::from_utf8_lossy(&fresh.stdout);
+    assert!(fresh.status.success(), "{s3}");
+    assert_eq!(s3.matches("skipped, already").count(), 2, "{s3}");
+    let row = s3.lines().find(|l| l.starts_with("| sweep_resume_a |")).unwrap_or_else(|| panic!("{s3}"));
+    assert!(row.contains("skipped, already complete — EndTime") && !row.contains("| — |"), "{row}");
+    assert!(!out_dir.join("sweep_resume_a.mcap").exists(), "the case ran again");
 }
