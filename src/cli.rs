@@ -505,6 +505,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             ));
             print!("{table}");
             let summary = out.join("sweep-summary.md");
+            // a sweep that only skipped committed cases has not made OUT
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             std::fs::write(&summary, &table).with_context(|| format!("writing {}", summary.display()))?;
             if failed > 0 {
                 anyhow::bail!("{failed} of {} runs failed; their logs are in {}", results.len(), out.display());

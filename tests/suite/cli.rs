@@ -406,7 +406,7 @@ fn sweep_resumes_from_checkpoints_and_records_stops() {
     std::fs::remove_dir_all(&out_dir).unwrap();
     let fresh = go();
     let s3 = String::from_utf8_lossy(&fresh.stdout);
-    assert!(fresh.status.success(), "{s3}");
+    assert!(fresh.status.success(), "{s3}{}", String::from_utf8_lossy(&fresh.stderr));
     assert_eq!(s3.matches("skipped, already").count(), 2, "{s3}");
     let row = s3.lines().find(|l| l.starts_with("| sweep_resume_a |")).unwrap_or_else(|| panic!("{s3}"));
     assert!(row.contains("skipped, already complete — EndTime") && !row.contains("| — |"), "{row}");
