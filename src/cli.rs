@@ -484,16 +484,18 @@ fn dispatch(cli: Cli) -> Result<()> {
                 return Ok(());
             }
             let start = std::time::Instant::now();
-            let results_dir = results.as_deref();
-            let results = sweep::run(&exe, &list, jobs, &over, Some(checkpoint_every), results_dir)?;
+            let results = sweep::run(&exe, &list, jobs, &over, Some(checkpoint_every), results.as_deref())?;
             let failed = results.iter().filter(|(_, o)| matches!(o, sweep::Outcome::Failed { .. })).count();
             let stopped = results.iter().filter(|(_, o)| o.is_stopped()).count();
             let mut table =
                 String::from("| case | outcome | wall time, all parts [s] | peak memory [MB] |\n|---|---|---|---|\n");
             for (job, (name, o)) in list.iter().zip(&results) {
                 // a case skipped on its committed results has its marker there
-                let marker = sweep::completed_marker(job, results_dir).unwrap_or_else(|| job.done.clone());
-                let (wall, peak) = sweep::recorded_costs(&marker);
+                let marker = match o {
+                    sweep::Outcome::Skipped { marker, .. } => marker,
+                    _ => &job.done,
+                };
+                let (wall, peak) = sweep::recorded_costs(marker);
                 let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
                 table.push_str(&format!("| {name} | {} | {} | {} |\n", o.describe(), f(wall), f(peak)));
             }

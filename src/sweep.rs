@@ -149,14 +149,19 @@ pub fn plan(cases: &[PathBuf], out: &Path, over: &Overrides) -> Result<Vec<Job>>
 /// else the one published into the results folder beside a compact log that reads back whole
 /// (a fresh checkout has the committed results but none of the recordings). `None`: the job
 /// still has to run.
-pub fn completed_marker(job: &Job, results_dir: Option<&Path>) -> Option<PathBuf> {
+fn completed_marker(job: &Job, results_dir: Option<&Path>) -> Option<PathBuf> {
     let whole = |mcap: &Path| replay::read(mcap).is_ok_and(|l| !l.truncated);
     if job.done.is_file() && whole(&job.mcap) {
         return Some(job.done.clone());
     }
     let dir = results_dir?;
-    let done = dir.join(format!("{}.done", job.case.name));
-    (done.is_file() && whole(&dir.join(format!("{}.mcap", job.case.name)))).then_some(done)
+    let done = published(dir, job, "done");
+    (done.is_file() && whole(&published(dir, job, "mcap"))).then_some(done)
+}
+
+/// A job's file in the results folder (`DIR/<name>.<ext>`, what [`publish`] writes).
+fn published(dir: &Path, job: &Job, ext: &str) -> PathBuf {
+    dir.join(format!("{}.{ext}", job.case.name))
 }
 
 /// The outcome line of a `.done` marker (its first line, without `outcome: `).
@@ -192,9 +197,11 @@ pub fn resume_point(job: &Job) -> Option<(u64, f64)> {
 /// Outcome of one job.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Outcome {
-    /// Complete before this sweep: the outcome line of its `.done` marker.
+    /// Complete before this sweep: the outcome line of its `.done` marker, and that marker
+    /// (in the output or the results folder).
     Skipped {
         recorded: String,
+        marker: PathBuf,
     },
     /// Ended normally (`stop`: the child's `done:` line); `resumed_at`: the checkpoint's step.
     Finished {
@@ -225,7 +232,7 @@ impl Outcome {
     pub fn is_stopped(&self) -> bool {
         match self {
             Outcome::Stopped { .. } => true,
-            Outcome::Skipped { recorded } => stopped_diagnosis(recorded).is_some(),
+            Outcome::Skipped { recorded, .. } => stopped_diagnosis(recorded).is_some(),
             _ => false,
         }
     }
@@ -242,7 +249,7 @@ impl Outcome {
     /// One line for the sweep's table.
     pub fn describe(&self) -> String {
         match self {
-            Outcome::Skipped { recorded } => format!("skipped, already {recorded}"),
+            Outcome::Skipped { recorded, .. } => format!("skipped, already {recorded}"),
             Outcome::Finished { seconds, resumed_at, .. } | Outcome::Stopped { seconds, resumed_at, .. } => {
                 let from = resumed_at.map_or(String::new(), |s| format!(", resumed at step {s}"));
                 format!("{} ({seconds:.1} s{from})", self.outcome_line().unwrap_or_default())
@@ -279,8 +286,8 @@ pub fn compact_log(src: &Path, dst: &Path) -> Result<usize> {
 /// (the outcome, the child's summary with wall time and peak memory) into `dir`.
 pub fn publish(job: &Job, dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    compact_log(&job.mcap, &dir.join(format!("{}.mcap", job.case.name)))?;
-    let done = dir.join(format!("{}.done", job.case.name));
+    compact_log(&job.mcap, &published(dir, job, "mcap"))?;
+    let done = published(dir, job, "done");
     std::fs::copy(&job.done, &done).map_err(|e| Error::io(&done, e))?;
     Ok(())
 }
@@ -353,14 +360,21 @@ pub fn run(
     let threads = (cores / jobs.max(1)).max(1);
     // what each job still has to do: nothing (complete), all of it, or the rest after its
     // checkpoint
-    let markers: Vec<Option<PathBuf>> = list.iter().map(|j| completed_marker(j, results_dir)).collect();
-    let starts: Vec<Option<Option<(u64, f64)>>> = list
+    let todo: Vec<Todo> = list
         .iter()
-        .zip(&markers)
-        .map(|(j, m)| if m.is_some() { None } else { Some(checkpoint_every.and_then(|_| resume_point(j))) })
+        .map(|j| match completed_marker(j, results_dir) {
+            Some(marker) => Todo::Complete(marker),
+            None => Todo::Run(checkpoint_every.and_then(|_| resume_point(j))),
+        })
         .collect();
-    let weight: Vec<f64> =
-        list.iter().zip(&starts).map(|(j, st)| st.map_or(0.0, |r| work(j, r.map_or(0.0, |(_, t)| t)))).collect();
+    let weight: Vec<f64> = list
+        .iter()
+        .zip(&todo)
+        .map(|(j, t)| match t {
+            Todo::Complete(_) => 0.0,
+            Todo::Run(r) => work(j, r.map_or(0.0, |(_, t)| t)),
+        })
+        .collect();
     let multi = indicatif::MultiProgress::new();
     let style = |t: &str| {
         indicatif::ProgressStyle::with_template(t).unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
@@ -373,16 +387,15 @@ pub fn run(
     let results: Arc<Mutex<Vec<Option<Outcome>>>> = Arc::new(Mutex::new(vec![None; list.len()]));
     std::thread::scope(|s| {
         for _ in 0..jobs.max(1) {
-            let (queue, results, multi, progress, starts, markers) =
-                (queue.clone(), results.clone(), &multi, &progress, &starts, &markers);
+            let (queue, results, multi, progress, todo) = (queue.clone(), results.clone(), &multi, &progress, &todo);
             s.spawn(move || loop {
                 let Some(i) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { return };
                 let job = &list[i];
-                let mut outcome = match starts[i] {
-                    None => Outcome::Skipped {
-                        recorded: markers[i].as_deref().map_or_else(|| "unknown".into(), recorded_outcome),
-                    },
-                    Some(resume) => {
+                let mut outcome = match &todo[i] {
+                    Todo::Complete(marker) => {
+                        Outcome::Skipped { recorded: recorded_outcome(marker), marker: marker.clone() }
+                    }
+                    &Todo::Run(resume) => {
                         let case_bar = multi.add(indicatif::ProgressBar::new(1000));
                         case_bar.set_style(style("  {prefix:40} {bar:30} {msg}"));
                         case_bar.set_prefix(job.case.name.clone());
@@ -403,9 +416,7 @@ pub fn run(
                 // missing
                 let publish_to = match &outcome {
                     Outcome::Finished { .. } | Outcome::Stopped { .. } => results_dir,
-                    Outcome::Skipped { .. } => {
-                        results_dir.filter(|d| !d.join(format!("{}.done", job.case.name)).is_file())
-                    }
+                    Outcome::Skipped { .. } => results_dir.filter(|d| !published(d, job, "done").is_file()),
                     Outcome::Failed { .. } => None,
                 };
                 if let Some(Err(e)) = publish_to.map(|dir| publish(job, dir)) {
@@ -424,8 +435,18 @@ pub fn run(
     Ok(list
         .iter()
         .zip(results)
-        .map(|(j, o)| (j.case.name.clone(), o.unwrap_or(Outcome::Skipped { recorded: "unknown".into() })))
+        .map(|(j, o)| {
+            (j.case.name.clone(), o.unwrap_or(Outcome::Skipped { recorded: "unknown".into(), marker: j.done.clone() }))
+        })
         .collect())
+}
+
+/// What a job has left to do when a sweep starts.
+enum Todo {
+    /// Nothing: complete, with the marker that says so.
+    Complete(PathBuf),
+    /// All of it, or the rest after its checkpoint (step, time).
+    Run(Option<(u64, f64)>),
 }
 
 /// The file of a job's resumed part (`<name>.resume-<step>.<ext>`, beside its other outputs).

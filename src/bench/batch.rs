@@ -148,13 +148,13 @@ pub fn run(jobs: &[Job], concurrent: usize) -> Result<Vec<RunRecord>> {
         let log_text = std::fs::read_to_string(&job.log).unwrap_or_default();
         // a stop recorded by an earlier sweep reads as the stop it was
         let outcome = match outcome {
-            Outcome::Skipped { recorded } => match stopped_diagnosis(&recorded) {
+            Outcome::Skipped { recorded, marker } => match stopped_diagnosis(&recorded) {
                 Some(d) => Outcome::Stopped {
                     seconds: number_after(&done, "sweep wall time").unwrap_or(0.0),
                     diagnosis: d.to_string(),
                     resumed_at: None,
                 },
-                None => Outcome::Skipped { recorded },
+                None => Outcome::Skipped { recorded, marker },
             },
             o => o,
         };
