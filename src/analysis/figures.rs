@@ -5,7 +5,8 @@
 //!   `area_re<Re>`, `sigma2_max_re<Re>`, `sigma2_mean_re<Re>`); V/Veq and A at each Ca, one
 //!   curve per Re (`velocity_ca<Ca>`, `area_ca<Ca>`);
 //! * Amax, Vmin/Veq and Vmax/Veq against Re for each Ca (`amax_re`, `vmin_re`, `vmax_re`) and
-//!   Amax against Ca for each Re (`amax_ca`);
+//!   Amax against Ca for each Re (`amax_ca`); the Re axis turns logarithmic once the runs span
+//!   more than a factor of 50 in Re (the study's 0.01 to 50);
 //! * pairs: `pairs.csv` and `pairs.md`, the leading (capsule 0) and trailing capsule's Amax,
 //!   Vmin/Veq and Vmax/Veq and the interspacing's range for every run; d(t) against t − t0 of
 //!   the leader for each (Ca, Re), one curve per d0 (`interspacing_ca<Ca>_re<Re>`);

@@ -6,6 +6,8 @@
 
 use crate::error::{Error, Result};
 use crate::scene::W;
+use plotters::coord::ranged1d::ValueFormatter;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -133,22 +135,60 @@ where
         y0 = cy - 0.5 * s * h;
         y1 = cy + 0.5 * s * h;
     }
-    let mut chart = ChartBuilder::on(&root)
-        .caption(c.title, ("sans-serif", 22))
-        .margin(14)
-        .x_label_area_size(45)
-        .y_label_area_size(65)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(rr)?;
-    chart
-        .configure_mesh()
-        .x_desc(c.x_label)
+    let mut builder = ChartBuilder::on(&root);
+    builder.caption(c.title, ("sans-serif", 22)).margin(14).x_label_area_size(45).y_label_area_size(65);
+    if let Some((lo, hi)) = log_x_range(c) {
+        fill(builder.build_cartesian_2d((lo..hi).log_scale(), y0..y1).map_err(rr)?, c, true)?;
+    } else {
+        fill(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(rr)?, c, false)?;
+    }
+    root.present().map_err(rr)
+}
+
+/// The x range of a logarithmic axis, where one suits: sparse points (`markers`) all at x > 0
+/// spanning more than a factor of 50 (Re from 0.01 to 50 would crowd the small values into
+/// one column on a linear axis). Padded by a fifth of a decade on both sides.
+fn log_x_range(c: &Chart<'_>) -> Option<(f64, f64)> {
+    if !c.markers || c.duct_outline.is_some() {
+        return None;
+    }
+    let xs = || c.curves.iter().flat_map(|k| k.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
+    let lo = xs().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let hi = xs().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+    let pad = 10f64.powf(0.2);
+    (lo > 0.0 && hi >= 50.0 * lo).then(|| (lo / pad, hi * pad))
+}
+
+/// A log-axis tick: three significant digits, no trailing zeros (0.01, 0.2, 1, 50).
+fn tick_label(v: f64) -> String {
+    if v <= 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let scale = 10f64.powi(2 - v.log10().floor() as i32);
+    format!("{}", (v * scale).round() / scale)
+}
+
+/// Mesh, duct outline, curves and legend of a chart, on a linear or a logarithmic x axis.
+fn fill<'a, DB, X>(
+    mut chart: ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    c: &Chart<'_>,
+    log_x: bool,
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(c.x_label)
         .y_desc(c.y_label)
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(rr)?;
+        .light_line_style(RGBColor(235, 235, 235));
+    if log_x {
+        mesh.x_label_formatter(&|v| tick_label(*v));
+    }
+    mesh.draw().map_err(rr)?;
     if let Some((l_in, l_out)) = c.duct_outline {
         let h = W / 2.0;
         let outline = vec![(-h, -h - l_in), (-h, h), (h + l_out, h), (h + l_out, -h), (h, -h), (h, -h - l_in)];
@@ -193,7 +233,7 @@ where
             .draw()
             .map_err(rr)?;
     }
-    root.present().map_err(rr)
+    Ok(())
 }
 
 /// The data behind a chart, one row per point: curve label, x, y, under a header of the axis
@@ -221,4 +261,52 @@ pub fn write_chart(dir: &Path, stem: &str, chart: &Chart<'_>) -> Result<()> {
     draw(SVGBackend::new(&svg, SIZE).into_drawing_area(), chart)?;
     let csv = dir.join(format!("{stem}.csv"));
     std::fs::write(&csv, chart_csv(chart)).map_err(|e| Error::io(&csv, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chart<'a>(curves: &'a [Curve], markers: bool) -> Chart<'a> {
+        Chart { title: "t", x_label: "Re", y_label: "Amax", curves, markers, duct_outline: None, view: None }
+    }
+
+    #[test]
+    fn sparse_points_over_decades_get_a_log_axis() {
+        let study = [Curve::line("Ca = 0.15".into(), vec![(0.01, 1.1), (1.0, 1.12), (12.5, 1.13), (50.0, 1.17)])];
+        let (lo, hi) = log_x_range(&chart(&study, true)).expect("Re 0.01 to 50 is 3.7 decades");
+        assert!(lo < 0.01 && lo > 0.005 && hi > 50.0 && hi < 100.0, "{lo} {hi}");
+        // a factor of 4 (Re 12.5 to 50), a line chart, or x <= 0 stay linear
+        let narrow = [Curve::line(String::new(), vec![(12.5, 1.0), (50.0, 1.1)])];
+        assert_eq!(log_x_range(&chart(&narrow, true)), None);
+        assert_eq!(log_x_range(&chart(&study, false)), None);
+        let zero = [Curve::line(String::new(), vec![(0.0, 1.0), (50.0, 1.1)])];
+        assert_eq!(log_x_range(&chart(&zero, true)), None);
+    }
+
+    #[test]
+    fn log_ticks_read_as_short_decimals() {
+        assert_eq!(tick_label(0.01), "0.01");
+        assert_eq!(tick_label(0.1 + 0.2), "0.3");
+        assert_eq!(tick_label(1.0), "1");
+        assert_eq!(tick_label(12.5), "12.5");
+        assert_eq!(tick_label(50.000000001), "50");
+    }
+
+    #[test]
+    fn a_log_axis_chart_draws_with_its_ticks() {
+        if ensure_font().is_err() {
+            eprintln!("no font on this machine: the drawing is not checked");
+            return;
+        }
+        let study = [Curve::line("Ca = 0.15".into(), vec![(0.01, 1.1), (1.0, 1.12), (50.0, 1.17)])];
+        let mut svg = String::new();
+        draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), &chart(&study, true))
+            .expect("the log chart draws");
+        // the SVG backend writes each label on its own line between <text> tags
+        let labels: Vec<&str> = svg.lines().map(str::trim).collect();
+        for tick in ["0.01", "0.1", "1", "10"] {
+            assert!(labels.contains(&tick), "the log axis has the tick {tick}: {labels:?}");
+        }
+    }
 }
