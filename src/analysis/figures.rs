@@ -428,6 +428,9 @@ pub struct Comparison {
     /// run in [t0 − 5, t0 + 10].
     pub v_dev_max: f64,
     pub v_dev_mean: f64,
+    /// The last t − t0 of those samples: the window's end, t0 + 10, unless a run's log ends
+    /// earlier (a grid check run only part of the way, resumed later or not at all).
+    pub window_end: f64,
     /// The same at equal times t (no alignment at t0), for runs with the same clock (the same
     /// release): None when compared across release distances.
     pub v_dev_max_same_t: Option<f64>,
@@ -451,21 +454,21 @@ pub fn compare(log: &Log, r: &Row, qlog: &Log, q: &Row, same_clock: bool) -> Opt
     let (v, vr) = (sp(log, r)?, sp(qlog, q)?);
     let (t0, t0r) = (r.passage.t0, q.passage.t0);
     // relative deviations over the run's passage window, the reference read at t + shift
-    let devs = |shift: f64| -> Vec<f64> {
+    let devs = |shift: f64| -> Vec<(f64, f64)> {
         v.t.iter()
             .zip(&v.v)
             .filter(|(t, _)| **t >= t0 - EQ_LEAD && **t <= t0 + OVERSHOOT_WINDOW)
-            .filter_map(|(t, x)| {
+            .filter_map(|(&t, x)| {
                 let y = value_at(&vr, t + shift)?;
-                Some((x - y).abs() / y)
+                Some((t, (x - y).abs() / y))
             })
             .collect()
     };
-    let max_mean = |d: &[f64]| (d.iter().copied().fold(0.0, f64::max), d.iter().sum::<f64>() / d.len() as f64);
+    let max_mean = |d: &[(f64, f64)]| {
+        (d.iter().map(|p| p.1).fold(0.0, f64::max), d.iter().map(|p| p.1).sum::<f64>() / d.len() as f64)
+    };
     let aligned = devs(t0r - t0);
-    if aligned.is_empty() {
-        return None;
-    }
+    let window_end = aligned.last()?.0 - t0;
     let (v_dev_max, v_dev_mean) = max_mean(&aligned);
     let same_t = if same_clock { Some(devs(0.0)).filter(|d| !d.is_empty()).map(|d| max_mean(&d)) } else { None };
     let rel = |a: f64, b: f64| (a - b) / b;
@@ -474,6 +477,7 @@ pub fn compare(log: &Log, r: &Row, qlog: &Log, q: &Row, same_clock: bool) -> Opt
     Some(Comparison {
         v_dev_max,
         v_dev_mean,
+        window_end,
         v_dev_max_same_t: same_t.map(|d| d.0),
         v_dev_mean_same_t: same_t.map(|d| d.1),
         dt0: t0 - t0r,
@@ -503,11 +507,19 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
     let dc = |log: &Log| num(log, "release_distance");
     let pct = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{:+.2} %", 100.0 * v));
     let csvn = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.6}"));
+    // a window cut short by the end of a log (a run stopped part of the way) says where it ends
+    let partial = |end: f64| {
+        if end < OVERSHOOT_WINDOW - 0.5 {
+            format!(" (to t0 {end:+.1} only)")
+        } else {
+            String::new()
+        }
+    };
     let mut md = String::from(
         "| run | reference | differs in | capsule | max / mean ΔV/V, aligned at t0 | at equal t | t0 − t0,ref | Veq | Vmin/Veq | Vmax/Veq | Amax | σ2 max peak | thinnest layer, cells (a): run; ref |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut csv = String::from(
-        "run,reference,differs_in,capsule,v_dev_max,v_dev_mean,v_dev_max_same_t,v_dev_mean_same_t,dt0,d_v_eq,d_v_min_ratio,d_v_max_ratio,d_a_max,d_sigma2_max_peak,wall_distance_min,wall_distance_min_ref\n",
+        "run,reference,differs_in,capsule,v_dev_max,v_dev_mean,v_dev_max_same_t,v_dev_mean_same_t,dt0,d_v_eq,d_v_min_ratio,d_v_max_ratio,d_a_max,d_sigma2_max_peak,wall_distance_min,wall_distance_min_ref,window_end\n",
     );
     let mut any = false;
     for (i, (pi, li)) in runs.iter().enumerate() {
@@ -534,12 +546,13 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
                 let Some(c) = compare(li, r, lj, q, differs == "resolution") else { continue };
                 any = true;
                 md += &format!(
-                    "| {} | {} | {differs} | {} | {:.2} % / {:.2} % | {} | {:+.3} | {} | {} | {} | {} | {} | {:.2} ({:.3}); {:.2} ({:.3}) |\n",
+                    "| {} | {} | {differs} | {} | {:.2} % / {:.2} %{} | {} | {:+.3} | {} | {} | {} | {} | {} | {:.2} ({:.3}); {:.2} ({:.3}) |\n",
                     names[i],
                     names[j],
                     r.passage.capsule,
                     100.0 * c.v_dev_max,
                     100.0 * c.v_dev_mean,
+                    partial(c.window_end),
                     c.v_dev_max_same_t
                         .zip(c.v_dev_mean_same_t)
                         .map_or("—".to_string(), |(a, b)| format!("{:.2} % / {:.2} %", 100.0 * a, 100.0 * b)),
@@ -556,7 +569,7 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
                 );
                 let quote = |s: &str| if s.contains(',') { format!("\"{s}\"") } else { s.to_string() };
                 csv += &format!(
-                    "{},{},{differs},{},{:.6},{:.6},{},{},{:.6},{},{},{},{:.6},{:.6},{:.4},{:.4}\n",
+                    "{},{},{differs},{},{:.6},{:.6},{},{},{:.6},{},{},{},{:.6},{:.6},{:.4},{:.4},{:.4}\n",
                     quote(&names[i]),
                     quote(&names[j]),
                     r.passage.capsule,
@@ -571,7 +584,8 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
                     c.d_a_max,
                     c.d_sigma2_peak,
                     r.passage.wall_distance_min,
-                    q.passage.wall_distance_min
+                    q.passage.wall_distance_min,
+                    c.window_end
                 );
             }
         }
@@ -632,6 +646,36 @@ mod tests {
             log.series.insert(format!("pair/{i}/d"), Series { step: (0..t.len() as u32).collect(), t, v });
         }
         (PathBuf::from(format!("{case}.mcap")), log)
+    }
+
+    #[test]
+    fn a_run_stopped_after_the_corner_is_compared_over_what_it_covers() {
+        // the fine run stopped 3 a/U0 after Vmin (a grid check run part of the way): its
+        // passage is complete (the centroid left the corner window), and the comparison is over
+        // [t0 − 5, t0 + 3] only, and says so
+        let (pf, full) = run("single_ca0.35_re50", 50.0, 0.35, 1, 0.0);
+        let (_, mut cut) = run("single_ca0.35_re50", 50.0, 0.35, 1, 0.0);
+        for s in cut.series.values_mut() {
+            let n = s.t.partition_point(|&t| t <= 13.0);
+            s.t.truncate(n);
+            s.v.truncate(n);
+            s.step.truncate(n);
+        }
+        cut.metadata.insert("cells_per_diameter".into(), "64".into());
+        let runs = vec![(pf, full), (PathBuf::from("grid64/single_ca0.35_re50.mcap"), cut)];
+        let (rows, notes) = summarize(&runs);
+        assert!(notes.is_empty(), "{notes:?}");
+        let (coarse, fine) = (&rows[0], &rows[1]);
+        let c = compare(&runs[0].1, coarse, &runs[1].1, fine, true).expect("the windows overlap");
+        assert!((c.window_end - 3.0).abs() < 0.051, "{c:?}");
+        assert!(c.v_dev_max < 1e-12 && c.d_a_max.abs() < 1e-12, "the same data: {c:?}");
+        let dir = std::env::temp_dir().join(format!("cv_partial_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut out = Written::default();
+        comparisons(&dir, &runs, &rows, &run_labels(&runs), &mut out).unwrap();
+        let md = std::fs::read_to_string(dir.join("comparison.md")).unwrap();
+        assert!(md.contains("(to t0 +3.0 only)"), "{md}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
@@ -713,6 +757,8 @@ mod tests {
         // same release, same clock: the deviation at equal t is the same 1 %
         assert!((x(6) - 0.01).abs() < 1e-6 && (x(7) - 0.01).abs() < 1e-6, "{cmp}");
         assert!(x(8).abs() < 1e-9 && (x(9) - 0.01).abs() < 1e-6 && x(10).abs() < 1e-9 && x(12).abs() < 1e-12, "{cmp}");
+        // both logs cover the whole window [t0 − 5, t0 + 10]
+        assert!((x(16) - 10.0).abs() < 0.051, "{cmp}");
         // the pair table: d0 descending, the leader's and the follower's Amax, normalised by the
         // single at the same Re and Ca
         let md = std::fs::read_to_string(dir.join("pairs.md")).unwrap();
