@@ -98,18 +98,19 @@ fn rr<E: std::fmt::Display>(e: E) -> Error {
     Error::Record(format!("plot: {e}"))
 }
 
-fn bounds(curves: &[Curve]) -> ((f64, f64), (f64, f64)) {
+/// The extent `[x0, x1, y0, y1]` of the finite points of `curves`, or `None` when there are none.
+fn extent(curves: &[Curve]) -> Option<[f64; 4]> {
     let pts = curves.iter().flat_map(|c| c.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, y) in pts {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    if !x0.is_finite() {
+    let e = pts.fold([f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY], |e, &(x, y)| {
+        [e[0].min(x), e[1].max(x), e[2].min(y), e[3].max(y)]
+    });
+    e[0].is_finite().then_some(e)
+}
+
+fn bounds(curves: &[Curve]) -> ((f64, f64), (f64, f64)) {
+    let Some([x0, x1, y0, y1]) = extent(curves) else {
         return ((0.0, 1.0), (0.0, 1.0));
-    }
+    };
     let pad = |a: f64, b: f64| {
         let d = if b > a { 0.08 * (b - a) } else { 0.5 * a.abs().max(1e-3) };
         (a - d, b + d)
@@ -152,9 +153,7 @@ fn log_x_range(c: &Chart<'_>) -> Option<(f64, f64)> {
     if !c.markers || c.duct_outline.is_some() {
         return None;
     }
-    let xs = || c.curves.iter().flat_map(|k| k.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
-    let lo = xs().map(|p| p.0).fold(f64::INFINITY, f64::min);
-    let hi = xs().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+    let [lo, hi, ..] = extent(c.curves)?;
     let pad = 10f64.powf(0.2);
     (lo > 0.0 && hi >= 50.0 * lo).then(|| (lo / pad, hi * pad))
 }
