@@ -483,10 +483,24 @@ fn dispatch(cli: Cli) -> Result<()> {
                 out!("wrote {} ({} array tasks) and {}", script.display(), list.len(), dir.join("cases.txt").display());
                 return Ok(());
             }
+            // Ctrl-C reaches the running cases too (one process group): they stop with a
+            // checkpoint, and the sweep starts no further case; twice: quit at once
+            let interrupt = Arc::new(AtomicBool::new(false));
+            let flag = interrupt.clone();
+            let handler = ctrlc::set_handler(move || {
+                if flag.swap(true, Ordering::SeqCst) {
+                    std::process::exit(130);
+                }
+                eprintln!("\ninterrupt: the running cases stop at a checkpoint, no further case starts; again to quit at once");
+            });
+            if let Err(e) = handler {
+                eprintln!("warning: no Ctrl-C handler ({e}); Ctrl-C ends the sweep without its table");
+            }
             let start = std::time::Instant::now();
-            let results = sweep::run(&exe, &list, jobs, &over, Some(checkpoint_every), results.as_deref())?;
+            let results = sweep::run(&exe, &list, jobs, &over, Some(checkpoint_every), results.as_deref(), &interrupt)?;
             let failed = results.iter().filter(|(_, o)| matches!(o, sweep::Outcome::Failed { .. })).count();
             let stopped = results.iter().filter(|(_, o)| o.is_stopped()).count();
+            let interrupted = results.iter().filter(|(_, o)| o.is_interrupted()).count();
             let mut table =
                 String::from("| case | outcome | wall time, all parts [s] | peak memory [MB] |\n|---|---|---|---|\n");
             for (job, (name, o)) in list.iter().zip(&results) {
@@ -500,7 +514,8 @@ fn dispatch(cli: Cli) -> Result<()> {
                 table.push_str(&format!("| {name} | {} | {} | {} |\n", o.describe(), f(wall), f(peak)));
             }
             table.push_str(&format!(
-                "\n{} cases: {} stopped on a limit, {failed} failed; sweep wall time {:.1} s\n",
+                "\n{} cases: {} stopped on a limit, {interrupted} interrupted or not started, {failed} failed; \
+                 sweep wall time {:.1} s\n",
                 results.len(),
                 stopped,
                 start.elapsed().as_secs_f64()
@@ -512,6 +527,13 @@ fn dispatch(cli: Cli) -> Result<()> {
             std::fs::write(&summary, &table).with_context(|| format!("writing {}", summary.display()))?;
             if failed > 0 {
                 anyhow::bail!("{failed} of {} runs failed; their logs are in {}", results.len(), out.display());
+            }
+            if interrupted > 0 {
+                return Err(Interrupted(format!(
+                    "sweep interrupted: {interrupted} of {} cases to go; run the same command again to continue",
+                    results.len()
+                ))
+                .into());
             }
             Ok(())
         }

@@ -12,6 +12,12 @@
 //!   [`crate::error::Error::Unstable`]); its recordings are valid up to the stop, and running
 //!   it again would stop at the same step, so it is not rerun.
 //!
+//! * a case interrupted by Ctrl-C or SIGTERM (exit 130) gets no marker: it wrote its
+//!   checkpoint, and the next sweep resumes it. Ctrl-C in the sweep's terminal reaches the
+//!   running cases (one process group); the sweep then starts no further case, lists the
+//!   interrupted and the not-started ones in its table and exits with 130. A second Ctrl-C quits
+//!   at once.
+//!
 //! A case with a `.done` marker and an MCAP log that reads back whole is skipped by a later
 //! sweep, and so is one whose marker and compact log are in the `--results` folder (the
 //! committed results of a fresh checkout, which has none of the recordings). Any other case
@@ -34,6 +40,7 @@ use crate::scalar_log;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// One case of a sweep and where its outputs go.
@@ -215,6 +222,14 @@ pub enum Outcome {
         diagnosis: String,
         resumed_at: Option<u64>,
     },
+    /// Interrupted (Ctrl-C or SIGTERM, exit 130) after writing its checkpoint: `checkpoint`, the
+    /// step and time the next sweep resumes from (none: the case starts again).
+    Interrupted {
+        seconds: f64,
+        checkpoint: Option<(u64, f64)>,
+    },
+    /// Not started: the sweep was interrupted before this case's turn.
+    NotStarted,
     Failed {
         code: Option<i32>,
         last_line: String,
@@ -254,10 +269,23 @@ impl Outcome {
                 let from = resumed_at.map_or(String::new(), |s| format!(", resumed at step {s}"));
                 format!("{} ({seconds:.1} s{from})", self.outcome_line().unwrap_or_default())
             }
+            Outcome::Interrupted { seconds, checkpoint: Some((step, t)) } => format!(
+                "interrupted after {seconds:.1} s, resumable: its checkpoint at step {step} (t = {t:.2}) \
+                 continues it when the sweep is run again"
+            ),
+            Outcome::Interrupted { seconds, checkpoint: None } => {
+                format!("interrupted after {seconds:.1} s, before its first checkpoint: it starts again")
+            }
+            Outcome::NotStarted => "not started (the sweep was interrupted)".to_string(),
             Outcome::Failed { code, last_line, seconds } => {
                 format!("FAILED (exit {code:?}, after {seconds:.1} s): {last_line}")
             }
         }
+    }
+
+    /// Interrupted, or not started because the sweep was: running the sweep again continues it.
+    pub fn is_interrupted(&self) -> bool {
+        matches!(self, Outcome::Interrupted { .. } | Outcome::NotStarted)
     }
 }
 
@@ -347,7 +375,9 @@ impl Progress {
 /// Run the jobs, at most `jobs` at a time, with one progress bar per running case and an
 /// overall bar with the sweep's ETA. `exe` is the capsule-view executable; with
 /// `checkpoint_every` every run writes a checkpoint each that many a/U0 of simulated time
-/// (none: no checkpoints, and no resume).
+/// (none: no checkpoints, and no resume). Once `interrupt` is set (the sweep's Ctrl-C handler),
+/// no further case starts: the running ones, which got the same signal, stop at their
+/// checkpoint, and the rest are [`Outcome::NotStarted`].
 pub fn run(
     exe: &Path,
     list: &[Job],
@@ -355,6 +385,7 @@ pub fn run(
     over: &Overrides,
     checkpoint_every: Option<f64>,
     results_dir: Option<&Path>,
+    interrupt: &AtomicBool,
 ) -> Result<Vec<(String, Outcome)>> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / jobs.max(1)).max(1);
@@ -392,6 +423,7 @@ pub fn run(
                 let Some(i) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { return };
                 let job = &list[i];
                 let mut outcome = match &todo[i] {
+                    Todo::Run(_) if interrupt.load(Ordering::SeqCst) => Outcome::NotStarted,
                     Todo::Complete(marker) => {
                         Outcome::Skipped { recorded: recorded_outcome(marker), marker: marker.clone() }
                     }
@@ -417,7 +449,7 @@ pub fn run(
                 let publish_to = match &outcome {
                     Outcome::Finished { .. } | Outcome::Stopped { .. } => results_dir,
                     Outcome::Skipped { .. } => results_dir.filter(|d| !published(d, job, "done").is_file()),
-                    Outcome::Failed { .. } => None,
+                    Outcome::Interrupted { .. } | Outcome::NotStarted | Outcome::Failed { .. } => None,
                 };
                 if let Some(Err(e)) = publish_to.map(|dir| publish(job, dir)) {
                     let last_line = format!("publishing the results: {e}");
@@ -560,6 +592,8 @@ fn run_one(
             let diagnosis = last.trim().strip_prefix("error: ").unwrap_or(last.trim()).to_string();
             Outcome::Stopped { seconds, diagnosis, resumed_at }
         }
+        // Ctrl-C or SIGTERM: the run wrote its checkpoint and closed its logs (cli)
+        Some(130) => return Outcome::Interrupted { seconds, checkpoint: resume_point(job) },
         code => return Outcome::Failed { code, last_line: last, seconds },
     };
     // the resumed log covers the whole run: it becomes the case's log, and the logs of

@@ -14,6 +14,7 @@ use crate::analysis::replay::{self, Log};
 use crate::error::{Error, Result};
 use crate::sweep::{self, number_after, stopped_diagnosis, Job, Outcome, Overrides};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 
 /// Replace (or create) the field at a dotted `path` ("numerics.cfl") of a case table.
 pub fn set(doc: &mut toml::Table, path: &str, value: impl Into<toml::Value>) {
@@ -96,13 +97,14 @@ impl RunRecord {
         match self.outcome {
             Outcome::Failed { code, .. } => code,
             Outcome::Stopped { .. } => Some(3),
+            Outcome::Interrupted { .. } => Some(130),
             _ => None,
         }
     }
 
-    /// The run did not finish: stopped with a diagnosis, or failed.
+    /// The run did not finish: stopped with a diagnosis, interrupted, or failed.
     pub fn failed(&self) -> bool {
-        matches!(self.outcome, Outcome::Failed { .. } | Outcome::Stopped { .. })
+        !matches!(self.outcome, Outcome::Finished { .. } | Outcome::Skipped { .. })
     }
 }
 
@@ -133,7 +135,8 @@ pub fn run(jobs: &[Job], concurrent: usize) -> Result<Vec<RunRecord>> {
     for j in &todo {
         let _ = std::fs::remove_file(stopped_marker(j));
     }
-    let mut fresh = sweep::run(&exe, &todo, concurrent, &Overrides::default(), None, None)?.into_iter();
+    let mut fresh =
+        sweep::run(&exe, &todo, concurrent, &Overrides::default(), None, None, &AtomicBool::new(false))?.into_iter();
     let outcomes: Vec<(String, Outcome)> = jobs
         .iter()
         .zip(previous)
@@ -159,9 +162,11 @@ pub fn run(jobs: &[Job], concurrent: usize) -> Result<Vec<RunRecord>> {
             o => o,
         };
         let wall_seconds = match &outcome {
-            Outcome::Finished { seconds, .. } | Outcome::Stopped { seconds, .. } | Outcome::Failed { seconds, .. } => {
-                Some(*seconds)
-            }
+            Outcome::Finished { seconds, .. }
+            | Outcome::Stopped { seconds, .. }
+            | Outcome::Interrupted { seconds, .. }
+            | Outcome::Failed { seconds, .. } => Some(*seconds),
+            Outcome::NotStarted => None,
             Outcome::Skipped { .. } => number_after(&done, "sweep wall time"),
         };
         let error_line = |fallback: String| {
@@ -170,6 +175,7 @@ pub fn run(jobs: &[Job], concurrent: usize) -> Result<Vec<RunRecord>> {
         let error = match &outcome {
             Outcome::Failed { last_line, .. } => error_line(last_line.clone()),
             Outcome::Stopped { diagnosis, .. } => error_line(format!("error: {diagnosis}")),
+            Outcome::Interrupted { .. } | Outcome::NotStarted => outcome.describe(),
             _ => String::new(),
         };
         let log = replay::read(&job.mcap).map_err(|e| e.to_string());

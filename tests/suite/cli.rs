@@ -383,7 +383,8 @@ fn sweep_resumes_from_checkpoints_and_records_stops() {
     assert!(stopped.starts_with("outcome: stopped — "), "{stopped}");
     let table = std::fs::read_to_string(out_dir.join("sweep-summary.md")).unwrap();
     assert!(
-        table.contains("| sweep_stop_b | stopped — ") && table.contains("1 stopped on a limit, 0 failed"),
+        table.contains("| sweep_stop_b | stopped — ")
+            && table.contains("1 stopped on a limit, 0 interrupted or not started, 0 failed"),
         "{table}"
     );
     // the committed results: compact logs (capsule series and Δt, no fluid diagnostics) and the
@@ -411,4 +412,55 @@ fn sweep_resumes_from_checkpoints_and_records_stops() {
     let row = s3.lines().find(|l| l.starts_with("| sweep_resume_a |")).unwrap_or_else(|| panic!("{s3}"));
     assert!(row.contains("skipped, already complete — EndTime") && !row.contains("| — |"), "{row}");
     assert!(!out_dir.join("sweep_resume_a.mcap").exists(), "the case ran again");
+}
+
+/// Ctrl-C in a sweep's terminal (SIGINT to its process group) stops the running case at a
+/// checkpoint and starts no further case: the table lists the first as interrupted and
+/// resumable, the second as not started, and the sweep exits with 130. Running it again resumes
+/// the first from its checkpoint and runs the second.
+#[test]
+fn an_interrupted_sweep_says_so_and_continues_when_run_again() {
+    use std::os::unix::process::CommandExt;
+    let smoke = std::fs::read_to_string("cases/smoke.toml").unwrap();
+    let (a, b) = (tmp("interrupt_a.toml"), tmp("interrupt_b.toml"));
+    std::fs::write(&a, smoke.replace("name = \"smoke\"", "name = \"sweep_interrupt_a\"")).unwrap();
+    std::fs::write(
+        &b,
+        smoke.replace("name = \"smoke\"", "name = \"sweep_interrupt_b\"").replace("t_end = 3.0", "t_end = 0.3"),
+    )
+    .unwrap();
+    let out_dir = tmp("interrupt_out");
+    let go = || {
+        let mut c = bin();
+        c.arg("sweep").arg(&a).arg(&b).args(["--checkpoint-every", "0.1", "--out"]).arg(&out_dir);
+        c.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
+        c
+    };
+    // its own process group, as a shell gives a foreground job
+    let child = go().process_group(0).spawn().unwrap();
+    let ckpt = out_dir.join("sweep_interrupt_a.ckpt");
+    let start = std::time::Instant::now();
+    while !ckpt.is_file() {
+        assert!(start.elapsed().as_secs() < 120, "no checkpoint of the first case");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let sent = Command::new("kill").args(["-INT", "--", &format!("-{}", child.id())]).status().unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    let (s, err) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(130), "{s}{err}");
+    let row = |s: &str, n: &str| s.lines().find(|l| l.starts_with(&format!("| {n} |"))).unwrap_or("").to_string();
+    let row_a = row(&s, "sweep_interrupt_a");
+    assert!(row_a.contains("interrupted after") && row_a.contains("resumable") && !row_a.contains("FAILED"), "{s}");
+    assert!(row(&s, "sweep_interrupt_b").contains("not started"), "{s}");
+    assert!(s.contains("2 interrupted or not started, 0 failed"), "{s}");
+    assert!(err.contains("run the same command again"), "{err}");
+    assert!(!out_dir.join("sweep_interrupt_a.done").exists() && !out_dir.join("sweep_interrupt_b.log").exists());
+    // again: the first resumes from its checkpoint, the second runs
+    let again = go().output().unwrap();
+    let s2 = String::from_utf8_lossy(&again.stdout);
+    assert!(again.status.success(), "{s2}{}", String::from_utf8_lossy(&again.stderr));
+    let row_a = row(&s2, "sweep_interrupt_a");
+    assert!(row_a.contains("complete — EndTime") && row_a.contains("resumed at step"), "{s2}");
+    assert!(row(&s2, "sweep_interrupt_b").contains("complete — EndTime"), "{s2}");
 }
