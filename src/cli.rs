@@ -509,7 +509,11 @@ fn dispatch(cli: Cli) -> Result<()> {
                     sweep::Outcome::Skipped { marker, .. } => marker,
                     _ => &job.done,
                 };
-                let (wall, peak) = sweep::recorded_costs(marker);
+                let (wall, peak) = match o {
+                    // no marker yet: the parts so far
+                    sweep::Outcome::Interrupted { .. } => (sweep::parts_wall(job), None),
+                    _ => sweep::recorded_costs(marker),
+                };
                 let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
                 table.push_str(&format!("| {name} | {} | {} | {} |\n", o.describe(), f(wall), f(peak)));
             }

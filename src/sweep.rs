@@ -323,11 +323,14 @@ pub fn publish(job: &Job, dir: &Path) -> Result<()> {
 /// Wall time of a case over all its parts (resumed runs add theirs): `<name>.wall` holds the
 /// seconds of the parts that ended, whatever their end.
 fn add_wall(job: &Job, seconds: f64) -> f64 {
-    let path = job.done.with_extension("wall");
-    let before: f64 = std::fs::read_to_string(&path).ok().and_then(|t| t.trim().parse().ok()).unwrap_or(0.0);
-    let total = before + seconds;
-    let _ = std::fs::write(&path, format!("{total:.1}\n"));
+    let total = parts_wall(job).unwrap_or(0.0) + seconds;
+    let _ = std::fs::write(job.done.with_extension("wall"), format!("{total:.1}\n"));
     total
+}
+
+/// Wall time of the parts of a case that ended so far (s), for a case not yet complete.
+pub fn parts_wall(job: &Job) -> Option<f64> {
+    std::fs::read_to_string(job.done.with_extension("wall")).ok()?.trim().parse().ok()
 }
 
 /// The work a job has left, in cell-steps up to a constant: `cells · (t_end − t_start) / h`.

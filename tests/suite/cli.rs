@@ -452,6 +452,9 @@ fn an_interrupted_sweep_says_so_and_continues_when_run_again() {
     let row = |s: &str, n: &str| s.lines().find(|l| l.starts_with(&format!("| {n} |"))).unwrap_or("").to_string();
     let row_a = row(&s, "sweep_interrupt_a");
     assert!(row_a.contains("interrupted after") && row_a.contains("resumable") && !row_a.contains("FAILED"), "{s}");
+    // its wall time so far, and no peak memory (the run's summary has not been written)
+    let cols: Vec<&str> = row_a.split('|').map(str::trim).collect();
+    assert!(cols[3].parse::<f64>().is_ok_and(|w| w > 0.0) && cols[4] == "—", "{row_a}");
     assert!(row(&s, "sweep_interrupt_b").contains("not started"), "{s}");
     assert!(s.contains("2 interrupted or not started, 0 failed"), "{s}");
     assert!(err.contains("run the same command again"), "{err}");
