@@ -317,6 +317,18 @@ struct MembraneBench {
     repeats: usize,
 }
 
+/// Ctrl-C (or SIGTERM) sets `flag` and prints `what` ("interrupt: …"); a second one quits at
+/// once with 130.
+fn on_ctrl_c(flag: &Arc<AtomicBool>, what: &'static str) -> std::result::Result<(), ctrlc::Error> {
+    let flag = flag.clone();
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: {what}");
+    })
+}
+
 /// Entry point; returns the process exit code.
 pub fn main() -> i32 {
     let cli = Cli::parse();
@@ -486,14 +498,10 @@ fn dispatch(cli: Cli) -> Result<()> {
             // Ctrl-C reaches the running cases too (one process group): they stop with a
             // checkpoint, and the sweep starts no further case; twice: quit at once
             let interrupt = Arc::new(AtomicBool::new(false));
-            let flag = interrupt.clone();
-            let handler = ctrlc::set_handler(move || {
-                if flag.swap(true, Ordering::SeqCst) {
-                    std::process::exit(130);
-                }
-                eprintln!("\ninterrupt: the running cases stop at a checkpoint, no further case starts; again to quit at once");
-            });
-            if let Err(e) = handler {
+            if let Err(e) = on_ctrl_c(
+                &interrupt,
+                "the running cases stop at a checkpoint, no further case starts; again to quit at once",
+            ) {
                 eprintln!("warning: no Ctrl-C handler ({e}); Ctrl-C ends the sweep without its table");
             }
             let start = std::time::Instant::now();
@@ -1191,14 +1199,7 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
     sim.checkpoint_every = rel.checkpoint_every;
     // Ctrl-C (or SIGTERM): stop after the current step with a checkpoint; twice: quit at once
     let stop_flag = Arc::new(AtomicBool::new(false));
-    let handler_flag = stop_flag.clone();
-    let handler = ctrlc::set_handler(move || {
-        if handler_flag.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("\ninterrupt: stopping after this step (a checkpoint is written); again to quit at once");
-    });
-    match handler {
+    match on_ctrl_c(&stop_flag, "stopping after this step (a checkpoint is written); again to quit at once") {
         Ok(()) => sim.interrupt = Some(stop_flag),
         Err(e) => eprintln!("warning: no Ctrl-C handler ({e}); Ctrl-C ends the run without a checkpoint"),
     }
