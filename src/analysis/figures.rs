@@ -8,7 +8,9 @@
 //!   Amax against Ca for each Re (`amax_ca`); the Re axis turns logarithmic once the runs span
 //!   more than a factor of 50 in Re (the study's 0.01 to 50);
 //! * pairs: `pairs.csv` and `pairs.md`, the leading (capsule 0) and trailing capsule's Amax,
-//!   Vmin/Veq and Vmax/Veq and the interspacing's range for every run; d(t) against t − t0 of
+//!   Vmin/Veq and Vmax/Veq and the interspacing's range for every run (d min over the whole
+//!   run, which for a close release is the transient just after it, and d min over the
+//!   leader's passage window [t0 − 5, t0 + 10], the corner's squeeze); d(t) against t − t0 of
 //!   the leader for each (Ca, Re), one curve per d0 (`interspacing_ca<Ca>_re<Re>`);
 //! * trains: Amax and Vmin/Veq of each capsule against its place in the train (1 = leading),
 //!   one curve per train (`train_amax`, `train_vmin`), and every gap d_i(t) of each train
@@ -293,10 +295,10 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
     let f = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{v:.4}"));
     let num = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v}"));
     let mut md = String::from(
-        "| Ca | Re | d0 | cells/diam. | run | Amax lead | Amax trail | Vmin/Veq lead | Vmin/Veq trail | Vmax/Veq lead | Vmax/Veq trail | d min | d max | d at end | norm. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| Ca | Re | d0 | cells/diam. | run | Amax lead | Amax trail | Vmin/Veq lead | Vmin/Veq trail | Vmax/Veq lead | Vmax/Veq trail | d min | d min in [t0 − 5, t0 + 10] | d max | d at end | norm. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut csv = String::from(
-        "ca,re,d0,cells_per_diameter,force_area,run,a_max_lead,a_max_trail,v_min_ratio_lead,v_min_ratio_trail,v_max_ratio_lead,v_max_ratio_trail,d_min,d_max,d_end,normalisation\n",
+        "ca,re,d0,cells_per_diameter,force_area,run,a_max_lead,a_max_trail,v_min_ratio_lead,v_min_ratio_trail,v_max_ratio_lead,v_max_ratio_trail,d_min,d_min_passage,d_max,d_end,normalisation\n",
     );
     for (log, name, rs) in &pairs {
         let (ca, re, d0) = key(log);
@@ -304,6 +306,11 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
         let (lead, trail) = (cap(0), cap(1));
         let d = log.series.get("pair/0/d");
         let d_min = d.and_then(|s| s.v.iter().copied().reduce(f64::min));
+        // the squeeze in the corner: d over the leader's passage window
+        let d_min_passage = d.zip(lead).and_then(|(s, r)| {
+            let (a, b) = (r.passage.t0 - EQ_LEAD, r.passage.t0 + OVERSHOOT_WINDOW);
+            s.t.iter().zip(&s.v).filter(|(t, _)| (a..=b).contains(*t)).map(|(_, v)| *v).reduce(f64::min)
+        });
         let d_max = d.and_then(|s| s.v.iter().copied().reduce(f64::max));
         let d_end = d.and_then(|s| s.last());
         let cpd = log.metadata.get("cells_per_diameter").cloned().unwrap_or_default();
@@ -320,6 +327,7 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
             lead.and_then(|r| r.passage.v_max_ratio),
             trail.and_then(|r| r.passage.v_max_ratio),
             d_min,
+            d_min_passage,
             d_max,
             d_end,
         ];
@@ -767,7 +775,9 @@ mod tests {
         assert!(lines[0].starts_with("| 0.35 | 50 | 1 | 32 |") && lines[1].starts_with("| 0.35 | 50 | 0.25 |"), "{md}");
         let cells: Vec<&str> = lines[0].split('|').map(str::trim).collect();
         assert_eq!((cells[6], cells[7]), ("1.0350", "1.0385"), "{md}");
-        assert_eq!(cells[15], "single");
+        // d = d0 + 0.01 t: its minimum at t = 0, and over the leader's window [t0 − 5, t0 + 10]
+        // (t0 = 10) at t = 5
+        assert_eq!((cells[12], cells[13], cells[16]), ("1.0000", "1.0500", "single"), "{md}");
         let csv = std::fs::read_to_string(dir.join("pairs.csv")).unwrap();
         assert_eq!(csv.lines().count(), 3);
         // the train's Amax by place rises along the train as built
