@@ -25,7 +25,7 @@
 //!
 //! Every chart's data is written beside it as `<stem>.csv` ([`super::plots::chart_csv`]).
 
-use super::passage::{value_at, EQ_LEAD, OVERSHOOT_WINDOW};
+use super::passage::{min_in, value_at, EQ_LEAD, OVERSHOOT_WINDOW};
 use super::plots::{write_chart, Chart, Curve};
 use super::replay::Log;
 use super::report::{file_safe, passage_curve, Row};
@@ -307,10 +307,8 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
         let d = log.series.get("pair/0/d");
         let d_min = d.and_then(|s| s.v.iter().copied().reduce(f64::min));
         // the squeeze in the corner: d over the leader's passage window
-        let d_min_passage = d.zip(lead).and_then(|(s, r)| {
-            let (a, b) = (r.passage.t0 - EQ_LEAD, r.passage.t0 + OVERSHOOT_WINDOW);
-            s.t.iter().zip(&s.v).filter(|(t, _)| (a..=b).contains(*t)).map(|(_, v)| *v).reduce(f64::min)
-        });
+        let d_min_passage =
+            d.zip(lead).and_then(|(s, r)| min_in(s, r.passage.t0 - EQ_LEAD, r.passage.t0 + OVERSHOOT_WINDOW));
         let d_max = d.and_then(|s| s.v.iter().copied().reduce(f64::max));
         let d_end = d.and_then(|s| s.last());
         let cpd = log.metadata.get("cells_per_diameter").cloned().unwrap_or_default();

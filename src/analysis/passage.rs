@@ -90,15 +90,17 @@ pub fn value_at(s: &Series, t: f64) -> Option<f64> {
 
 /// Largest value of a series over `[a, b]` and its time.
 fn max_in(s: &Series, a: f64, b: f64) -> Option<(f64, f64)> {
-    s.t.iter().zip(&s.v).filter(|(t, _)| **t >= a - 1e-12 && **t <= b + 1e-12).map(|(t, v)| (*v, *t)).reduce(
-        |best, x| {
-            if x.0 > best.0 {
-                x
-            } else {
-                best
-            }
-        },
-    )
+    window(s, a, b).map(|(t, v)| (v, t)).reduce(|best, x| if x.0 > best.0 { x } else { best })
+}
+
+/// The samples (t, v) of `s` with a ≤ t ≤ b (to 1e-12).
+fn window(s: &Series, a: f64, b: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+    s.t.iter().zip(&s.v).filter(move |(t, _)| **t >= a - 1e-12 && **t <= b + 1e-12).map(|(t, v)| (*t, *v))
+}
+
+/// The smallest value of `s` over [a, b]; `None` if no sample falls in it.
+pub fn min_in(s: &Series, a: f64, b: f64) -> Option<f64> {
+    window(s, a, b).map(|(_, v)| v).reduce(f64::min)
 }
 
 /// Capsule ids present in a log.
