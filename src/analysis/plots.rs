@@ -215,24 +215,105 @@ where
         series.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
     }
     if c.curves.len() > 1 || c.curves.iter().any(|k| !k.label.is_empty()) {
+        let position = legend_position(&chart, c);
         chart
             .configure_series_labels()
             .label_font(("sans-serif", 14))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            // in the duct plots the upper right is the secondary arm; in the marker plots Amax
-            // rises with Re and Ca, so the upper left stays free
-            .position(if c.duct_outline.is_some() {
-                SeriesLabelPosition::LowerRight
-            } else if c.markers {
-                SeriesLabelPosition::UpperLeft
-            } else {
-                SeriesLabelPosition::UpperRight
-            })
+            .position(position)
             .draw()
             .map_err(rr)?;
     }
     Ok(())
+}
+
+/// Where the legend goes. In the duct plots the lower right (the upper right is the secondary
+/// arm); elsewhere the corner of the plotting area whose legend-sized box covers the fewest
+/// points of the curves (and of the lines between them), preferring on a tie the upper left in
+/// marker plots (Amax rises with Re and Ca) and the upper right in time series.
+fn legend_position<'a, DB, X>(
+    chart: &ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    c: &Chart<'_>,
+) -> SeriesLabelPosition
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64>,
+{
+    use SeriesLabelPosition::{LowerLeft, LowerRight, UpperLeft, UpperRight};
+    if c.duct_outline.is_some() {
+        return LowerRight;
+    }
+    let (xs, ys) = chart.plotting_area().get_pixel_range();
+    let area = (xs.end - xs.start, ys.end - ys.start);
+    let mut px = Vec::new();
+    for curve in c.curves {
+        let pts: Vec<(i32, i32)> = curve
+            .points
+            .iter()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .map(|p| {
+                let (x, y) = chart.backend_coord(p);
+                (x - xs.start, y - ys.start)
+            })
+            .collect();
+        px.extend(sampled_path(&pts, !curve.segments));
+    }
+    let lines = c.curves.iter().filter(|k| !k.label.is_empty()).count().max(1) as i32;
+    let chars = c.curves.iter().map(|k| k.label.chars().count()).max().unwrap_or(0) as i32;
+    // the legend's box as plotters lays it out at font 14: about 8 px a character and 17 a line,
+    // 30 px of line sample, 10 px margins, 5 px from the area's edge
+    let legend = (8 * chars + 55, 17 * lines + 25);
+    let order = if c.markers {
+        [UpperLeft, UpperRight, LowerRight, LowerLeft]
+    } else {
+        [UpperRight, UpperLeft, LowerRight, LowerLeft]
+    };
+    least_crowded(&px, area, legend, order)
+}
+
+/// The points of a polyline in pixels, with the straight runs between consecutive points sampled
+/// every few pixels so that a line crossing a corner counts there too (`joined`: false for
+/// separate segments, whose pairs are joined and not the gaps between them).
+fn sampled_path(pts: &[(i32, i32)], joined: bool) -> Vec<(i32, i32)> {
+    let mut out = pts.to_vec();
+    let pairs: Vec<(&(i32, i32), &(i32, i32))> = if joined {
+        pts.iter().zip(pts.iter().skip(1)).collect()
+    } else {
+        pts.chunks_exact(2).map(|p| (&p[0], &p[1])).collect()
+    };
+    for (a, b) in pairs {
+        let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()) / 4).min(400);
+        for k in 1..n {
+            let f = k as f64 / n as f64;
+            out.push((a.0 + ((b.0 - a.0) as f64 * f) as i32, a.1 + ((b.1 - a.1) as f64 * f) as i32));
+        }
+    }
+    out
+}
+
+/// The corner whose `legend`-sized box (5 px in from the edges of an `area`, both in pixels)
+/// holds the fewest of `px`; the first of `order` on a tie.
+fn least_crowded(
+    px: &[(i32, i32)],
+    area: (i32, i32),
+    legend: (i32, i32),
+    order: [SeriesLabelPosition; 4],
+) -> SeriesLabelPosition {
+    use SeriesLabelPosition::{LowerLeft, UpperLeft, UpperRight};
+    let count = |pos: &SeriesLabelPosition| {
+        let (x0, y0) = match pos {
+            UpperLeft => (0, 0),
+            UpperRight => (area.0 - legend.0 - 10, 0),
+            LowerLeft => (0, area.1 - legend.1 - 10),
+            _ => (area.0 - legend.0 - 10, area.1 - legend.1 - 10),
+        };
+        let (x1, y1) = (x0 + legend.0 + 10, y0 + legend.1 + 10);
+        px.iter().filter(|p| p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1).count()
+    };
+    let counts: Vec<usize> = order.iter().map(count).collect();
+    let best = counts.iter().enumerate().min_by_key(|&(i, n)| (*n, i)).map_or(0, |(i, _)| i);
+    order.into_iter().nth(best).unwrap_or(UpperRight)
 }
 
 /// The data behind a chart, one row per point: curve label, x, y, under a header of the axis
@@ -281,6 +362,34 @@ mod tests {
         assert_eq!(log_x_range(&chart(&study, false)), None);
         let zero = [Curve::line(String::new(), vec![(0.0, 1.0), (50.0, 1.1)])];
         assert_eq!(log_x_range(&chart(&zero, true)), None);
+    }
+
+    #[test]
+    fn the_legend_goes_to_the_emptiest_corner() {
+        use SeriesLabelPosition::{LowerLeft, LowerRight, UpperLeft, UpperRight};
+        let order = [UpperRight, UpperLeft, LowerRight, LowerLeft];
+        let (area, legend) = ((800, 500), (150, 80));
+        let pick = |px: &[(i32, i32)]| least_crowded(px, area, legend, order.clone());
+        // an empty chart, or one whose curves avoid every corner: the preferred corner
+        assert_eq!(pick(&[]), UpperRight);
+        assert_eq!(pick(&sampled_path(&[(300, 250), (500, 250)], true)), UpperRight);
+        // a line along the top (the d0 = 1 gap of a pair ending high) sends it down, and to the
+        // lower right when a line also crosses the lower left
+        let mut px = sampled_path(&[(0, 30), (800, 30)], true);
+        assert_eq!(pick(&px), LowerRight);
+        px.extend(sampled_path(&[(0, 480), (400, 480)], true));
+        assert_eq!(pick(&px), LowerRight);
+        // in marker plots the upper left is preferred
+        let markers = [UpperLeft, UpperRight, LowerRight, LowerLeft];
+        assert_eq!(least_crowded(&[], area, legend, markers), UpperLeft);
+        // two end points outside the upper right, the line between them through it
+        let diagonal = [(600, 0), (800, 150)];
+        assert_eq!(pick(&diagonal), UpperRight);
+        assert_eq!(pick(&sampled_path(&diagonal, true)), UpperLeft);
+        // separate segments (membrane sections) are not joined across the gaps between them
+        let sections = [(600, 0), (610, 0), (800, 150), (790, 150)];
+        assert_eq!(pick(&sampled_path(&sections, false)), UpperRight);
+        assert_eq!(pick(&sampled_path(&sections, true)), UpperLeft);
     }
 
     #[test]
