@@ -259,7 +259,8 @@ where
             .collect();
         px.extend(sampled_path(&pts, !curve.segments));
     }
-    let lines = c.curves.iter().filter(|k| !k.label.is_empty()).count().max(1) as i32;
+    // every curve has a legend line (each series gets a legend element, labelled or not)
+    let lines = c.curves.len().max(1) as i32;
     let chars = c.curves.iter().map(|k| k.label.chars().count()).max().unwrap_or(0) as i32;
     // the legend's box as plotters lays it out at font 14: about 8 px a character and 17 a line,
     // 30 px of line sample, 10 px margins, 5 px from the area's edge
@@ -292,8 +293,9 @@ fn sampled_path(pts: &[(i32, i32)], joined: bool) -> Vec<(i32, i32)> {
     out
 }
 
-/// The corner whose `legend`-sized box (5 px in from the edges of an `area`, both in pixels)
-/// holds the fewest of `px`; the first of `order` on a tie.
+/// The corner of an `area` (pixels) whose box of the `legend`'s size plus 10 px (plotters sets the
+/// legend 5 px in from the edges; 5 px more of clearance) holds the fewest of `px`; the first of
+/// `order` on a tie.
 fn least_crowded(
     px: &[(i32, i32)],
     area: (i32, i32),
