@@ -278,12 +278,9 @@ where
 /// separate segments, whose pairs are joined and not the gaps between them).
 fn sampled_path(pts: &[(i32, i32)], joined: bool) -> Vec<(i32, i32)> {
     let mut out = pts.to_vec();
-    let pairs: Vec<(&(i32, i32), &(i32, i32))> = if joined {
-        pts.iter().zip(pts.iter().skip(1)).collect()
-    } else {
-        pts.chunks_exact(2).map(|p| (&p[0], &p[1])).collect()
-    };
-    for (a, b) in pairs {
+    let step = if joined { 1 } else { 2 };
+    for i in (0..pts.len().saturating_sub(1)).step_by(step) {
+        let (a, b) = (pts[i], pts[i + 1]);
         let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()) / 4).min(400);
         for k in 1..n {
             let f = k as f64 / n as f64;
