@@ -56,6 +56,11 @@ impl Curve {
     pub fn line(label: String, points: Vec<(f64, f64)>) -> Curve {
         Curve { label, points, segments: false }
     }
+
+    /// The points with both coordinates finite (the ones drawn).
+    fn finite_points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite())
+    }
 }
 
 /// A chart of curves with labelled axes.
@@ -100,8 +105,8 @@ fn rr<E: std::fmt::Display>(e: E) -> Error {
 
 /// The extent `[x0, x1, y0, y1]` of the finite points of `curves`, or `None` when there are none.
 fn extent(curves: &[Curve]) -> Option<[f64; 4]> {
-    let pts = curves.iter().flat_map(|c| c.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
-    let e = pts.fold([f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY], |e, &(x, y)| {
+    let pts = curves.iter().flat_map(Curve::finite_points);
+    let e = pts.fold([f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY], |e, (x, y)| {
         [e[0].min(x), e[1].max(x), e[2].min(y), e[3].max(y)]
     });
     e[0].is_finite().then_some(e)
@@ -195,8 +200,7 @@ where
     }
     for (i, curve) in c.curves.iter().enumerate() {
         let color = colour(i);
-        let pts: Vec<(f64, f64)> =
-            curve.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+        let pts: Vec<(f64, f64)> = curve.finite_points().collect();
         let series = if curve.segments {
             chart
                 .draw_series(pts.chunks_exact(2).map(|p| PathElement::new(vec![p[0], p[1]], color.stroke_width(2))))
@@ -249,11 +253,9 @@ where
     let mut px = Vec::new();
     for curve in c.curves {
         let pts: Vec<(i32, i32)> = curve
-            .points
-            .iter()
-            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .finite_points()
             .map(|p| {
-                let (x, y) = chart.backend_coord(p);
+                let (x, y) = chart.backend_coord(&p);
                 (x - xs.start, y - ys.start)
             })
             .collect();
@@ -310,9 +312,8 @@ fn least_crowded(
         let (x1, y1) = (x0 + legend.0 + 10, y0 + legend.1 + 10);
         px.iter().filter(|p| p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1).count()
     };
-    let counts: Vec<usize> = order.iter().map(count).collect();
-    let best = counts.iter().enumerate().min_by_key(|&(i, n)| (*n, i)).map_or(0, |(i, _)| i);
-    order.into_iter().nth(best).unwrap_or(UpperRight)
+    // `min_by_key` keeps the first of equal minima: the preferred corner on a tie
+    order.into_iter().min_by_key(count).unwrap_or(UpperRight)
 }
 
 /// The data behind a chart, one row per point: curve label, x, y, under a header of the axis
