@@ -25,7 +25,7 @@
 //!
 //! Every chart's data is written beside it as `<stem>.csv` ([`super::plots::chart_csv`]).
 
-use super::passage::{min_in, value_at, EQ_LEAD, OVERSHOOT_WINDOW};
+use super::passage::{gaps, min_in, value_at, EQ_LEAD, OVERSHOOT_WINDOW};
 use super::plots::{write_chart, Chart, Curve};
 use super::replay::Log;
 use super::report::{file_safe, passage_curve, Row};
@@ -401,17 +401,13 @@ fn trains(
         emit(dir, stem, &ch, written)?;
     }
     for (log, name, _) in &trains {
-        let mut gaps: Vec<(usize, Curve)> = log
-            .series
-            .iter()
-            .filter_map(|(n, s)| {
-                let i: usize = n.strip_prefix("pair/")?.strip_suffix("/d")?.parse().ok()?;
+        let curves: Vec<Curve> = gaps(log)
+            .into_iter()
+            .map(|(i, s)| {
                 let label = format!("d{} (capsules {} and {})", i + 1, i + 1, i + 2);
-                Some((i, Curve::line(label, s.t.iter().copied().zip(s.v.iter().copied()).collect())))
+                Curve::line(label, s.t.iter().copied().zip(s.v.iter().copied()).collect())
             })
             .collect();
-        gaps.sort_by_key(|g| g.0);
-        let curves: Vec<Curve> = gaps.into_iter().map(|g| g.1).collect();
         let title = format!("{name}: gaps between neighbours");
         let ch = Chart {
             title: &title,
@@ -681,6 +677,29 @@ mod tests {
         comparisons(&dir, &runs, &rows, &run_labels(&runs), &mut out).unwrap();
         let md = std::fs::read_to_string(dir.join("comparison.md")).unwrap();
         assert!(md.contains("(to t0 +3.0 only)"), "{md}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn the_overview_names_a_pair_gap_by_its_run_and_a_train_gap_by_its_place() {
+        let runs =
+            vec![run("pair_ca0.35_re50_d1", 50.0, 0.35, 2, 1.0), run("train_ca0.35_re50_d1", 50.0, 0.35, 10, 1.0)];
+        let (rows, notes) = summarize(&runs);
+        assert!(notes.is_empty(), "{notes:?}");
+        let font = std::env::var("CAPSULE_VIEW_FONT").is_ok()
+            || super::super::plots::FONT_CANDIDATES.iter().any(|p| Path::new(p).is_file());
+        if !font {
+            eprintln!("no font on this machine: the overview plots are not written");
+            return;
+        }
+        let dir = std::env::temp_dir().join(format!("cv_overview_{}", std::process::id()));
+        super::super::report::write_plots(&dir, &runs, &rows).unwrap();
+        let csv = std::fs::read_to_string(dir.join("interspacing.csv")).unwrap();
+        let mut labels: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+        labels.dedup();
+        let mut expected = vec!["pair_ca0.35_re50_d1".to_string()];
+        expected.extend((1..=9).map(|i| format!("train_ca0.35_re50_d1 d{i}")));
+        assert_eq!(labels, expected);
         std::fs::remove_dir_all(&dir).ok();
     }
 

@@ -111,6 +111,18 @@ pub fn capsule_ids(log: &Log) -> Vec<usize> {
     ids
 }
 
+/// The interspacing series `pair/<i>/d` of a log (gap `i` between capsules `i` and `i + 1`),
+/// sorted by `i`.
+pub fn gaps(log: &Log) -> Vec<(usize, &Series)> {
+    let mut gaps: Vec<(usize, &Series)> = log
+        .series
+        .iter()
+        .filter_map(|(n, s)| Some((n.strip_prefix("pair/")?.strip_suffix("/d")?.parse().ok()?, s)))
+        .collect();
+    gaps.sort_unstable_by_key(|g| g.0);
+    gaps
+}
+
 /// The passage metrics of capsule `id`; `v_ref` overrides the normalisation with a single
 /// capsule's Veq. An error when the capsule never came near the corner.
 pub fn passage(log: &Log, id: usize, v_ref: Option<f64>) -> Result<Passage> {

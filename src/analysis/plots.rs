@@ -6,9 +6,11 @@
 
 use crate::error::{Error, Result};
 use crate::scene::W;
+use plotters::chart::SeriesAnno;
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;
@@ -94,9 +96,58 @@ const TAB10: [(u8, u8, u8); 10] = [
     (23, 190, 207),
 ];
 
-fn colour(i: usize) -> RGBAColor {
+/// Dash patterns (dash, gap in px) by round of the colour cycle: solid for the first ten curves,
+/// then dashed, dotted and long-dashed, so that curves sharing a colour stay apart (40 distinct).
+const DASHES: [Option<(u32, u32)>; 4] = [None, Some((10, 5)), Some((3, 4)), Some((18, 4))];
+
+/// How curve `i` is drawn: its colour, stroke width (px) and dash pattern (`None`: solid). A
+/// polyline's round of the colour cycle sets its dashes; separate segments (membrane sections,
+/// a few px each) cannot show a dash, so after the first round they are drawn thin instead.
+fn stroke(i: usize, segments: bool) -> (RGBAColor, u32, Option<(u32, u32)>) {
     let (r, g, b) = TAB10[i % TAB10.len()];
-    RGBColor(r, g, b).to_rgba()
+    let round = i / TAB10.len();
+    let color = RGBColor(r, g, b).to_rgba();
+    if segments {
+        (color, if round == 0 { 2 } else { 1 }, None)
+    } else {
+        (color, 2, DASHES[round % DASHES.len()])
+    }
+}
+
+/// Curves up to which the legend sits inside the plotting area; a chart with more gets its
+/// legend in columns right of the chart, on a canvas widened for them ([`side_legend`]).
+const LEGEND_INSIDE_MAX: usize = 10;
+
+/// Height of a legend line at font 14 (px).
+const LEGEND_LINE: i32 = 17;
+
+/// The legend's width in pixels for labels of at most `chars` characters, as plotters lays it out
+/// at font 14: about 8 px a character, 30 px of line sample, 10 px margins, 5 px from the edge.
+fn legend_width(chars: usize) -> i32 {
+    8 * chars as i32 + 55
+}
+
+/// The side legend of a chart with more than [`LEGEND_INSIDE_MAX`] curves: lines per column and
+/// column width (px); `None` when the legend goes inside.
+fn side_legend(c: &Chart<'_>) -> Option<(usize, i32)> {
+    if c.curves.len() <= LEGEND_INSIDE_MAX {
+        return None;
+    }
+    // from the top of the plotting area to the bottom of the canvas
+    let rows = ((SIZE.1 as i32 - 60 - 20) / LEGEND_LINE).max(1) as usize;
+    let chars = c.curves.iter().map(|k| k.label.chars().count()).max().unwrap_or(0);
+    Some((rows, legend_width(chars)))
+}
+
+/// The canvas of a chart: [`SIZE`], widened by the side legend's columns where it has one.
+fn canvas_size(c: &Chart<'_>) -> (u32, u32) {
+    match side_legend(c) {
+        Some((rows, col)) => {
+            let columns = c.curves.len().div_ceil(rows) as u32;
+            (SIZE.0 + columns * col as u32 + 10, SIZE.1)
+        }
+        None => SIZE,
+    }
 }
 
 fn rr<E: std::fmt::Display>(e: E) -> Error {
@@ -128,6 +179,15 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(rr)?;
+    let side = side_legend(c);
+    let plot = match side {
+        Some(layout) => {
+            let (left, right) = root.split_horizontally(SIZE.0);
+            draw_side_legend(&right, c, layout)?;
+            left
+        }
+        None => root.clone(),
+    };
     let ((mut x0, mut x1), (mut y0, mut y1)) = bounds(c.curves);
     if let Some((l_in, l_out)) = c.duct_outline {
         // the whole mid-plane of the corner duct, equal scales
@@ -141,14 +201,43 @@ where
         y0 = cy - 0.5 * s * h;
         y1 = cy + 0.5 * s * h;
     }
-    let mut builder = ChartBuilder::on(&root);
+    let mut builder = ChartBuilder::on(&plot);
     builder.caption(c.title, ("sans-serif", 22)).margin(14).x_label_area_size(45).y_label_area_size(65);
     if let Some((lo, hi)) = log_x_range(c) {
-        fill(builder.build_cartesian_2d((lo..hi).log_scale(), y0..y1).map_err(rr)?, c, true)?;
+        fill(builder.build_cartesian_2d((lo..hi).log_scale(), y0..y1).map_err(rr)?, c, true, side.is_none())?;
     } else {
-        fill(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(rr)?, c, false)?;
+        fill(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(rr)?, c, false, side.is_none())?;
     }
     root.present().map_err(rr)
+}
+
+/// The legend of a chart with many curves in `area` right of the chart: columns of `rows` lines
+/// `col` px wide, from the height of the plotting area's top, each a line sample drawn as its
+/// curve (and its marker in marker plots) and the label.
+fn draw_side_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    c: &Chart<'_>,
+    (rows, col): (usize, i32),
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let font = ("sans-serif", 14).into_font().color(&BLACK);
+    for (i, curve) in c.curves.iter().enumerate() {
+        let (x, y) = (5 + (i / rows) as i32 * col, 60 + (i % rows) as i32 * LEGEND_LINE);
+        let (color, width, dash) = stroke(i, curve.segments);
+        let sample = vec![(x, y), (x + 24, y)];
+        match dash {
+            Some((on, off)) => area.draw(&DashedPathElement::new(sample, on, off, color.stroke_width(width))),
+            None => area.draw(&PathElement::new(sample, color.stroke_width(width))),
+        }
+        .map_err(rr)?;
+        if c.markers {
+            area.draw(&Circle::new((x + 12, y), 4, color.filled())).map_err(rr)?;
+        }
+        area.draw(&Text::new(curve.label.clone(), (x + 32, y - 8), font.clone())).map_err(rr)?;
+    }
+    Ok(())
 }
 
 /// The x range of a logarithmic axis, where one suits: sparse points (`markers`) all at x > 0
@@ -172,11 +261,13 @@ fn tick_label(v: f64) -> String {
     format!("{}", (v * scale).round() / scale)
 }
 
-/// Mesh, duct outline, curves and legend of a chart, on a linear or a logarithmic x axis.
+/// Mesh, duct outline, curves and (with `legend`) the legend of a chart inside its plotting area,
+/// on a linear or a logarithmic x axis.
 fn fill<'a, DB, X>(
     mut chart: ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
     c: &Chart<'_>,
     log_x: bool,
+    legend: bool,
 ) -> Result<()>
 where
     DB: DrawingBackend + 'a,
@@ -199,26 +290,26 @@ where
         chart.draw_series(std::iter::once(PathElement::new(outline, BLACK.stroke_width(2)))).map_err(rr)?;
     }
     for (i, curve) in c.curves.iter().enumerate() {
-        let color = colour(i);
+        let (color, width, dash) = stroke(i, curve.segments);
         let pts: Vec<(f64, f64)> = curve.finite_points().collect();
         let series = if curve.segments {
             chart
-                .draw_series(pts.chunks_exact(2).map(|p| PathElement::new(vec![p[0], p[1]], color.stroke_width(2))))
+                .draw_series(pts.chunks_exact(2).map(|p| PathElement::new(vec![p[0], p[1]], color.stroke_width(width))))
                 .map_err(rr)?
                 .label(curve.label.clone())
         } else if c.markers {
             // the points, joined by a thin line in their order
-            chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(1))).map_err(rr)?;
+            draw_line(&mut chart, pts.clone(), color.stroke_width(1), dash)?;
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
                 .map_err(rr)?
                 .label(curve.label.clone())
         } else {
-            chart.draw_series(LineSeries::new(pts, color.stroke_width(2))).map_err(rr)?.label(curve.label.clone())
+            draw_line(&mut chart, pts, color.stroke_width(width), dash)?.label(curve.label.clone())
         };
         series.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
     }
-    if c.curves.len() > 1 || c.curves.iter().any(|k| !k.label.is_empty()) {
+    if legend && (c.curves.len() > 1 || c.curves.iter().any(|k| !k.label.is_empty())) {
         let position = legend_position(&chart, c);
         chart
             .configure_series_labels()
@@ -230,6 +321,25 @@ where
             .map_err(rr)?;
     }
     Ok(())
+}
+
+/// A polyline through `pts` in `style`, dashed (dash, gap in px) where `dash` says.
+fn draw_line<'b, 'a, DB, X>(
+    chart: &'b mut ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    pts: Vec<(f64, f64)>,
+    style: ShapeStyle,
+    dash: Option<(u32, u32)>,
+) -> Result<&'b mut SeriesAnno<'a, DB>>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64>,
+{
+    match dash {
+        Some((on, off)) => chart.draw_series(DashedLineSeries::new(pts, on, off, style)),
+        None => chart.draw_series(LineSeries::new(pts, style)),
+    }
+    .map_err(rr)
 }
 
 /// Where the legend goes. In the duct plots the lower right (the upper right is the secondary
@@ -263,10 +373,8 @@ where
     }
     // every curve has a legend line (each series gets a legend element, labelled or not)
     let lines = c.curves.len().max(1) as i32;
-    let chars = c.curves.iter().map(|k| k.label.chars().count()).max().unwrap_or(0) as i32;
-    // the legend's box as plotters lays it out at font 14: about 8 px a character and 17 a line,
-    // 30 px of line sample, 10 px margins, 5 px from the area's edge
-    let legend = (8 * chars + 55, 17 * lines + 25);
+    let chars = c.curves.iter().map(|k| k.label.chars().count()).max().unwrap_or(0);
+    let legend = (legend_width(chars), LEGEND_LINE * lines + 25);
     let order = if c.markers {
         [UpperLeft, UpperRight, LowerRight, LowerLeft]
     } else {
@@ -335,10 +443,11 @@ pub fn chart_csv(chart: &Chart<'_>) -> String {
 /// `dir`.
 pub fn write_chart(dir: &Path, stem: &str, chart: &Chart<'_>) -> Result<()> {
     ensure_font()?;
+    let size = canvas_size(chart);
     let png = dir.join(format!("{stem}.png"));
-    draw(BitMapBackend::new(&png, SIZE).into_drawing_area(), chart)?;
+    draw(BitMapBackend::new(&png, size).into_drawing_area(), chart)?;
     let svg = dir.join(format!("{stem}.svg"));
-    draw(SVGBackend::new(&svg, SIZE).into_drawing_area(), chart)?;
+    draw(SVGBackend::new(&svg, size).into_drawing_area(), chart)?;
     let csv = dir.join(format!("{stem}.csv"));
     std::fs::write(&csv, chart_csv(chart)).map_err(|e| Error::io(&csv, e))
 }
@@ -390,6 +499,61 @@ mod tests {
         let sections = [(600, 0), (610, 0), (800, 150), (790, 150)];
         assert_eq!(pick(&sampled_path(&sections, false)), UpperRight);
         assert_eq!(pick(&sampled_path(&sections, true)), UpperLeft);
+    }
+
+    #[test]
+    fn many_curves_get_distinct_styles_and_a_legend_beside_the_chart() {
+        let look = |i: usize, segments: bool| {
+            let (c, w, d) = stroke(i, segments);
+            (c.rgb(), w, d)
+        };
+        let styles: Vec<_> = (0..40).map(|i| look(i, false)).collect();
+        for i in 0..styles.len() {
+            assert!(!styles[..i].contains(&styles[i]), "curve {i} is drawn like an earlier one");
+        }
+        // sections: solid, thick in the first round and thin after
+        let sections: Vec<_> = (0..20).map(|i| look(i, true)).collect();
+        for i in 0..sections.len() {
+            assert!(!sections[..i].contains(&sections[i]), "section {i} is drawn like an earlier one");
+        }
+        assert!(sections.iter().all(|s| s.2.is_none()));
+        let curves = |n: usize| -> Vec<Curve> {
+            (0..n).map(|i| Curve::line(format!("run {i:02}"), vec![(0.0, i as f64), (1.0, i as f64)])).collect()
+        };
+        // ten curves keep the legend inside and the canvas; forty take two columns of 30 beside it
+        let ten = curves(10);
+        assert_eq!(side_legend(&chart(&ten, false)), None);
+        assert_eq!(canvas_size(&chart(&ten, false)), SIZE);
+        let many = curves(40);
+        let ch = chart(&many, false);
+        assert_eq!(side_legend(&ch), Some((30, legend_width(6))));
+        let (w, h) = canvas_size(&ch);
+        assert_eq!((w, h), (SIZE.0 + 2 * legend_width(6) as u32 + 10, SIZE.1));
+        if ensure_font().is_err() {
+            eprintln!("no font on this machine: the drawing is not checked");
+            return;
+        }
+        let mut inside = String::new();
+        draw(SVGBackend::with_string(&mut inside, SIZE).into_drawing_area(), &chart(&ten, false)).expect("it draws");
+        assert!(inside.contains("opacity=\"0.85\""), "ten curves: plotters' legend box inside");
+        let mut svg = String::new();
+        draw(SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area(), &ch).expect("the chart draws");
+        let lines: Vec<&str> = svg.lines().map(str::trim).collect();
+        // every label once, right of the chart's 900 px, the second column right of the first
+        let x_of = |label: &str| -> i32 {
+            let at = lines.iter().position(|l| *l == label).unwrap_or_else(|| panic!("{label} is not drawn"));
+            assert_eq!(lines.iter().filter(|l| **l == label).count(), 1, "{label} drawn once");
+            let tag = lines[..at].iter().rev().find(|l| l.starts_with("<text")).expect("its text tag");
+            let x = tag.split("x=\"").nth(1).and_then(|r| r.split('"').next()).expect("an x attribute");
+            x.parse::<f64>().expect("a number") as i32
+        };
+        let first = SIZE.0 as i32 + 5 + 32;
+        assert_eq!(x_of("run 00"), first);
+        assert_eq!(x_of("run 29"), first);
+        assert_eq!(x_of("run 30"), first + legend_width(6));
+        assert_eq!(x_of("run 39"), first + legend_width(6));
+        // and nothing of the legend inside the chart: no legend box drawn by plotters
+        assert!(!svg.contains("opacity=\"0.85\""), "an inside legend box was drawn");
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! normalisation of SPEC.md (pairs and trains by the single capsule's Veq at the same Re and Ca
 //! when that run is among the inputs), written as `summary.json` and `summary.csv`.
 
-use super::passage::{capsule_ids, passage, Passage};
+use super::passage::{capsule_ids, gaps, passage, Passage};
 use super::replay::Log;
 use crate::error::{Error, Result};
 use crate::scene::W;
@@ -245,12 +245,14 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
             .collect();
         emit(dir, f.stem, &time_chart(f.title, f.y_label, &curves), &mut written)?;
     }
-    // interspacings of every run
+    // interspacings of every run: a pair's one gap by the run's name, a train's gaps numbered
+    // from the front as in its own figure (d1 between capsules 1 and 2)
     let mut d = Vec::new();
     for ((_, log), case) in runs.iter().zip(&names) {
-        for (name, s) in log.series.iter().filter(|(n, _)| n.starts_with("pair/")) {
-            let i = name.trim_start_matches("pair/").trim_end_matches("/d");
-            d.push(Curve::line(format!("{case} d{i}"), s.t.iter().copied().zip(s.v.iter().copied()).collect()));
+        let run_gaps = gaps(log);
+        for &(i, s) in &run_gaps {
+            let label = if run_gaps.len() == 1 { case.clone() } else { format!("{case} d{}", i + 1) };
+            d.push(Curve::line(label, s.t.iter().copied().zip(s.v.iter().copied()).collect()));
         }
     }
     let ch = Chart {
