@@ -80,6 +80,13 @@ pub struct Chart<'a> {
     pub view: Option<[f64; 4]>,
 }
 
+impl Chart<'_> {
+    /// The length of the longest curve label, in characters (what the legend's width follows).
+    fn longest_label(&self) -> usize {
+        self.curves.iter().map(|k| k.label.chars().count()).max().unwrap_or(0)
+    }
+}
+
 const SIZE: (u32, u32) = (900, 600);
 
 /// Curve colours: the "tab10" set (distinct on white, colour-blind friendlier than a rainbow).
@@ -135,8 +142,7 @@ fn side_legend(c: &Chart<'_>) -> Option<(usize, i32)> {
     }
     // from the top of the plotting area to the bottom of the canvas
     let rows = ((SIZE.1 as i32 - 60 - 20) / LEGEND_LINE).max(1) as usize;
-    let chars = c.curves.iter().map(|k| k.label.chars().count()).max().unwrap_or(0);
-    Some((rows, legend_width(chars)))
+    Some((rows, legend_width(c.longest_label())))
 }
 
 /// The canvas of a chart: [`SIZE`], widened by the side legend's columns where it has one.
@@ -373,8 +379,7 @@ where
     }
     // every curve has a legend line (each series gets a legend element, labelled or not)
     let lines = c.curves.len().max(1) as i32;
-    let chars = c.curves.iter().map(|k| k.label.chars().count()).max().unwrap_or(0);
-    let legend = (legend_width(chars), LEGEND_LINE * lines + 25);
+    let legend = (legend_width(c.longest_label()), LEGEND_LINE * lines + 25);
     let order = if c.markers {
         [UpperLeft, UpperRight, LowerRight, LowerLeft]
     } else {
