@@ -12,9 +12,11 @@
 //!   run, which for a close release is the transient just after it, and d min over the
 //!   leader's passage window [t0 − 5, t0 + 10], the corner's squeeze); d(t) against t − t0 of
 //!   the leader for each (Ca, Re), one curve per d0 (`interspacing_ca<Ca>_re<Re>`);
-//! * trains: Amax and Vmin/Veq of each capsule against its place in the train (1 = leading),
-//!   one curve per train (`train_amax`, `train_vmin`), and every gap d_i(t) of each train
-//!   (`gaps_<run>`).
+//! * trains: `trains.csv` and `trains.md`, every capsule's Amax, Vmin/Veq and Vmax/Veq by its
+//!   place in the train (1 = leading) and the range of the gap to the capsule behind it (as in
+//!   the pair table, the window [t0 − 5, t0 + 10] that of the gap's leading capsule); Amax and
+//!   Vmin/Veq against the place, one curve per train (`train_amax`, `train_vmin`), and every gap
+//!   d_i(t) of each train (`gaps_<run>`).
 //! * comparisons (`comparison.md`, `comparison.csv`): each capsule of a run against the same
 //!   capsule of a run that differs from it only in resolution (cells per diameter and membrane
 //!   level, the finer one the reference) or only in the release distance Dc (the longer one the
@@ -128,7 +130,7 @@ pub fn write_study_figures(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], na
     singles_at_fixed_parameter(dir, runs, &singles, names, &run_of, &mut out.charts)?;
     ratios_against_re(dir, &singles, &mut out.charts)?;
     pairs(dir, runs, rows, names, &mut out)?;
-    trains(dir, runs, rows, names, &mut out.charts)?;
+    trains(dir, runs, rows, names, &mut out)?;
     comparisons(dir, runs, rows, names, &mut out)?;
     Ok(out)
 }
@@ -280,6 +282,75 @@ fn meta(log: &Log, key: &str) -> Option<f64> {
     log.metadata.get(key).and_then(|v| v.parse().ok())
 }
 
+/// A table value to four digits, "—" where there is none.
+fn cell4(v: Option<f64>) -> String {
+    v.map_or_else(|| "—".to_string(), |v| format!("{v:.4}"))
+}
+
+/// A CSV value to six digits, empty where there is none.
+fn cell6(v: Option<f64>) -> String {
+    v.map_or_else(String::new, |v| format!("{v:.6}"))
+}
+
+/// A parameter as the case wrote it (empty where the log has none).
+fn num(v: Option<f64>) -> String {
+    v.map_or_else(String::new, |v| format!("{v}"))
+}
+
+/// A run name fit for a CSV cell.
+fn csv_name(name: &str) -> String {
+    if name.contains(',') {
+        format!("\"{name}\"")
+    } else {
+        name.to_string()
+    }
+}
+
+/// The range of a gap series `d` whose leading capsule passed as `lead`: d min over the whole
+/// run (for a close release the transient just after it), d min over the leader's passage
+/// window [t0 − 5, t0 + 10] (the corner's squeeze), d max, d at the end of the series.
+fn gap_range(d: Option<&super::replay::Series>, lead: Option<&Row>) -> [Option<f64>; 4] {
+    let d_min = d.and_then(|s| s.v.iter().copied().reduce(f64::min));
+    let d_min_passage =
+        d.zip(lead).and_then(|(s, r)| min_in(s, r.passage.t0 - EQ_LEAD, r.passage.t0 + OVERSHOOT_WINDOW));
+    let d_max = d.and_then(|s| s.v.iter().copied().reduce(f64::max));
+    [d_min, d_min_passage, d_max, d.and_then(|s| s.last())]
+}
+
+/// The normalisation of a row's speeds, as the tables name it.
+fn norm_name(r: Option<&Row>) -> &'static str {
+    r.map_or("—", |r| match r.passage.normalisation {
+        super::passage::Normalisation::Own => "own",
+        super::passage::Normalisation::Single => "single",
+    })
+}
+
+/// Appends one row to a table: its keys, the values (four digits in Markdown, six in CSV) and
+/// the normalisation.
+fn push_row(
+    md: &mut String,
+    csv: &mut String,
+    md_keys: &[String],
+    csv_keys: &[String],
+    vals: &[Option<f64>],
+    norm: &str,
+) {
+    let md_cells: Vec<String> = md_keys.iter().cloned().chain(vals.iter().map(|v| cell4(*v))).collect();
+    *md += &format!("| {} | {norm} |\n", md_cells.join(" | "));
+    let csv_cells: Vec<String> = csv_keys.iter().cloned().chain(vals.iter().map(|v| cell6(*v))).collect();
+    *csv += &format!("{},{norm}\n", csv_cells.join(","));
+}
+
+/// Writes a table as `<stem>.md` and `<stem>.csv`.
+fn write_table(dir: &Path, stem: &str, md: String, csv: String, out: &mut Written) -> Result<()> {
+    for (ext, text) in [("md", md), ("csv", csv)] {
+        let p = dir.join(format!("{stem}.{ext}"));
+        std::fs::write(&p, text).map_err(|e| Error::io(&p, e))?;
+        out.tables.push(p);
+    }
+    Ok(())
+}
+
 /// The pair table and d(t) of each (Ca, Re).
 fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], out: &mut Written) -> Result<()> {
     let mut pairs = runs_of(runs, rows, names, |c| c == 2);
@@ -292,8 +363,6 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
         let o = |x: Option<f64>| x.unwrap_or(f64::NAN);
         o(ka.0).total_cmp(&o(kb.0)).then(o(ka.1).total_cmp(&o(kb.1))).then(o(kb.2).total_cmp(&o(ka.2)))
     });
-    let f = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{v:.4}"));
-    let num = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v}"));
     let mut md = String::from(
         "| Ca | Re | d0 | cells/diam. | run | Amax lead | Amax trail | Vmin/Veq lead | Vmin/Veq trail | Vmax/Veq lead | Vmax/Veq trail | d min | d min in [t0 − 5, t0 + 10] | d max | d at end | norm. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
@@ -302,45 +371,25 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
     );
     for (log, name, rs) in &pairs {
         let (ca, re, d0) = key(log);
-        let cap = |id: usize| rs.iter().find(|r| r.passage.capsule == id);
+        let cap = |id: usize| rs.iter().copied().find(|r| r.passage.capsule == id);
         let (lead, trail) = (cap(0), cap(1));
-        let d = log.series.get("pair/0/d");
-        let d_min = d.and_then(|s| s.v.iter().copied().reduce(f64::min));
-        // the squeeze in the corner: d over the leader's passage window
-        let d_min_passage =
-            d.zip(lead).and_then(|(s, r)| min_in(s, r.passage.t0 - EQ_LEAD, r.passage.t0 + OVERSHOOT_WINDOW));
-        let d_max = d.and_then(|s| s.v.iter().copied().reduce(f64::max));
-        let d_end = d.and_then(|s| s.last());
         let cpd = log.metadata.get("cells_per_diameter").cloned().unwrap_or_default();
         let forces = super::report::force_area(log);
-        let norm = lead.map_or("—", |r| match r.passage.normalisation {
-            super::passage::Normalisation::Own => "own",
-            super::passage::Normalisation::Single => "single",
-        });
-        let vals = [
+        let mut vals = vec![
             lead.map(|r| r.passage.a_max),
             trail.map(|r| r.passage.a_max),
             lead.and_then(|r| r.passage.v_min_ratio),
             trail.and_then(|r| r.passage.v_min_ratio),
             lead.and_then(|r| r.passage.v_max_ratio),
             trail.and_then(|r| r.passage.v_max_ratio),
-            d_min,
-            d_min_passage,
-            d_max,
-            d_end,
         ];
-        let cells: Vec<String> = vals.iter().map(|v| f(*v)).collect();
-        md +=
-            &format!("| {} | {} | {} | {cpd} | {name} | {} | {norm} |\n", num(ca), num(re), num(d0), cells.join(" | "));
-        let cells: Vec<String> = vals.iter().map(|v| v.map_or_else(String::new, |v| format!("{v:.6}"))).collect();
-        let name = if name.contains(',') { format!("\"{name}\"") } else { name.to_string() };
-        csv += &format!("{},{},{},{cpd},{forces},{name},{},{norm}\n", num(ca), num(re), num(d0), cells.join(","));
+        vals.extend(gap_range(log.series.get("pair/0/d"), lead));
+        let keys = [num(ca), num(re), num(d0), cpd];
+        let md_keys = [&keys[..], &[name.to_string()]].concat();
+        let csv_keys = [&keys[..], &[forces, csv_name(name)]].concat();
+        push_row(&mut md, &mut csv, &md_keys, &csv_keys, &vals, norm_name(lead));
     }
-    for (file, text) in [("pairs.md", md), ("pairs.csv", csv)] {
-        let p = dir.join(file);
-        std::fs::write(&p, text).map_err(|e| Error::io(&p, e))?;
-        out.tables.push(p);
-    }
+    write_table(dir, "pairs", md, csv, out)?;
     // d(t) for each (Ca, Re): the d0 as curves, against t − t0 of the leader where it passed
     let mut groups: Vec<(Option<f64>, Option<f64>)> =
         pairs.iter().map(|(log, _, _)| (key(log).0, key(log).1)).collect();
@@ -371,18 +420,39 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
     Ok(())
 }
 
-/// Each train's Amax and Vmin/Veq by place, and its gaps against time.
-fn trains(
-    dir: &Path,
-    runs: &[(PathBuf, Log)],
-    rows: &[Row],
-    names: &[String],
-    written: &mut Vec<String>,
-) -> Result<()> {
+/// Each train's table (every capsule's passage and the gap to the one behind it), its Amax and
+/// Vmin/Veq by place, and its gaps against time.
+fn trains(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], out: &mut Written) -> Result<()> {
     let trains = runs_of(runs, rows, names, |c| c > 2);
     if trains.is_empty() {
         return Ok(());
     }
+    let mut md = String::from(
+        "| Ca | Re | d0 | cells/diam. | run | place (1 = leading) | Amax | Vmin/Veq | Vmax/Veq | gap to the next: d min | d min in [t0 − 5, t0 + 10] | d max | d at end | norm. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut csv = String::from(
+        "ca,re,d0,cells_per_diameter,force_area,run,place,a_max,v_min_ratio,v_max_ratio,d_min,d_min_passage,d_max,d_end,normalisation\n",
+    );
+    for (log, name, rs) in &trains {
+        let (ca, re, d0) = (meta(log, "ca"), meta(log, "re"), meta(log, "release_spacing"));
+        let cpd = log.metadata.get("cells_per_diameter").cloned().unwrap_or_default();
+        let forces = super::report::force_area(log);
+        let gaps = gaps(log);
+        for r in rs {
+            let id = r.passage.capsule;
+            // gap `id` lies between this capsule and the next; the last capsule has none
+            let gap = gaps.iter().find(|g| g.0 == id).map(|g| g.1);
+            let mut vals = vec![Some(r.passage.a_max), r.passage.v_min_ratio, r.passage.v_max_ratio];
+            vals.extend(gap.map_or([None; 4], |g| gap_range(Some(g), Some(r))));
+            let place = (id + 1).to_string();
+            let keys = [num(ca), num(re), num(d0), cpd.clone()];
+            let md_keys = [&keys[..], &[name.to_string(), place.clone()]].concat();
+            let csv_keys = [&keys[..], &[forces.clone(), csv_name(name), place]].concat();
+            push_row(&mut md, &mut csv, &md_keys, &csv_keys, &vals, norm_name(Some(r)));
+        }
+    }
+    write_table(dir, "trains", md, csv, out)?;
+    let written = &mut out.charts;
     let by_place = |y: &dyn Fn(&Row) -> Option<f64>| -> Vec<Curve> {
         trains
             .iter()
@@ -508,7 +578,6 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
     let resolution = |log: &Log| (num(log, "cells_per_diameter"), num(log, "mesh_level"));
     let dc = |log: &Log| num(log, "release_distance");
     let pct = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{:+.2} %", 100.0 * v));
-    let csvn = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.6}"));
     // a window cut short by the end of a log (a run stopped part of the way) says where it ends
     let partial = |end: f64| {
         if end < OVERSHOOT_WINDOW - 0.5 {
@@ -569,20 +638,19 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
                     q.passage.wall_distance_min,
                     q.passage.wall_distance_min * 2.0 / num(lj, "cells_per_diameter")
                 );
-                let quote = |s: &str| if s.contains(',') { format!("\"{s}\"") } else { s.to_string() };
                 csv += &format!(
                     "{},{},{differs},{},{:.6},{:.6},{},{},{:.6},{},{},{},{:.6},{:.6},{:.4},{:.4},{:.4}\n",
-                    quote(&names[i]),
-                    quote(&names[j]),
+                    csv_name(&names[i]),
+                    csv_name(&names[j]),
                     r.passage.capsule,
                     c.v_dev_max,
                     c.v_dev_mean,
-                    csvn(c.v_dev_max_same_t),
-                    csvn(c.v_dev_mean_same_t),
+                    cell6(c.v_dev_max_same_t),
+                    cell6(c.v_dev_mean_same_t),
                     c.dt0,
-                    csvn(c.d_v_eq),
-                    csvn(c.d_v_min_ratio),
-                    csvn(c.d_v_max_ratio),
+                    cell6(c.d_v_eq),
+                    cell6(c.d_v_min_ratio),
+                    cell6(c.d_v_max_ratio),
                     c.d_a_max,
                     c.d_sigma2_peak,
                     r.passage.wall_distance_min,
@@ -595,12 +663,7 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
     if !any {
         return Ok(());
     }
-    for (file, text) in [("comparison.md", md), ("comparison.csv", csv)] {
-        let p = dir.join(file);
-        std::fs::write(&p, text).map_err(|e| Error::io(&p, e))?;
-        out.tables.push(p);
-    }
-    Ok(())
+    write_table(dir, "comparison", md, csv, out)
 }
 
 #[cfg(test)]
@@ -802,6 +865,28 @@ mod tests {
         let a: Vec<f64> = csv.lines().skip(1).map(|l| l.rsplit(',').next().unwrap().parse().unwrap()).collect();
         assert_eq!(a.len(), 10);
         assert!(a.windows(2).all(|w| w[1] > w[0]), "{a:?}");
+        // the train table: a row per place, the gap behind each capsule over that capsule's
+        // window [t0 − 5, t0 + 10] (t0 = 10 + 2 (place − 1), d = d0 + 0.01 t), none behind the last
+        let md = std::fs::read_to_string(dir.join("trains.md")).unwrap();
+        let lines: Vec<Vec<&str>> = md.lines().skip(2).map(|l| l.split('|').map(str::trim).collect()).collect();
+        assert_eq!(lines.len(), 10, "{md}");
+        for (k, cells) in lines.iter().enumerate() {
+            let amax = 1.0 + 0.035 * (1.0 + 0.1 * k as f64);
+            assert!(cells[5].contains("train_ca0.35_re50_d1"), "{md}");
+            assert_eq!((cells[6], cells[7]), ((k + 1).to_string().as_str(), format!("{amax:.4}").as_str()), "{md}");
+            if k < 9 {
+                let passage = 1.05 + 0.02 * k as f64;
+                assert_eq!(
+                    (cells[10], cells[11], cells[12], cells[13]),
+                    ("1.0000", format!("{passage:.4}").as_str(), "1.5000", "1.5000"),
+                    "{md}"
+                );
+            } else {
+                assert_eq!((cells[10], cells[11], cells[12], cells[13]), ("—", "—", "—", "—"), "{md}");
+            }
+            assert_eq!(cells[14], "single", "{md}");
+        }
+        assert_eq!(std::fs::read_to_string(dir.join("trains.csv")).unwrap().lines().count(), 11);
         // ten capsules, nine gaps
         let csv = std::fs::read_to_string(dir.join("gaps_train_ca0.35_re50_d1.csv")).unwrap();
         let gaps: std::collections::BTreeSet<&str> =
