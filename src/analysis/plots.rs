@@ -85,6 +85,13 @@ impl Chart<'_> {
     fn longest_label(&self) -> usize {
         self.curves.iter().map(|k| k.label.chars().count()).max().unwrap_or(0)
     }
+
+    /// Whether every x drawn is a whole number (a capsule's place in a train): such an axis is
+    /// labelled 1, 2, … rather than plotters' 1.0, 2.0, ….
+    fn integer_x(&self) -> bool {
+        let mut xs = self.curves.iter().flat_map(|k| k.finite_points().map(|p| p.0)).peekable();
+        xs.peek().is_some() && xs.all(|x| x.fract() == 0.0)
+    }
 }
 
 const SIZE: (u32, u32) = (900, 600);
@@ -286,7 +293,7 @@ where
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .light_line_style(RGBColor(235, 235, 235));
-    if log_x {
+    if log_x || c.integer_x() {
         mesh.x_label_formatter(&|v| tick_label(*v));
     }
     mesh.draw().map_err(rr)?;
@@ -559,6 +566,35 @@ mod tests {
         assert_eq!(x_of("run 39"), first + legend_width(6));
         // and nothing of the legend inside the chart: no legend box drawn by plotters
         assert!(!svg.contains("opacity=\"0.85\""), "an inside legend box was drawn");
+    }
+
+    #[test]
+    fn a_place_axis_is_labelled_by_whole_numbers() {
+        let places = [Curve::line("train".into(), (1..=10).map(|i| (i as f64, 1.2 + 0.001 * i as f64)).collect())];
+        let ch = Chart {
+            title: "t",
+            x_label: "capsule",
+            y_label: "Amax",
+            curves: &places,
+            markers: true,
+            duct_outline: None,
+            view: None,
+        };
+        assert!(ch.integer_x());
+        let time = [Curve::line("run".into(), vec![(0.5, 1.0), (2.0, 1.0)])];
+        assert!(!Chart { curves: &time, ..ch }.integer_x());
+        assert!(!Chart { curves: &[], ..ch }.integer_x());
+        if ensure_font().is_err() {
+            eprintln!("no font on this machine: the drawing is not checked");
+            return;
+        }
+        let mut svg = String::new();
+        draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), &ch).expect("the chart draws");
+        let lines: Vec<&str> = svg.lines().map(str::trim).collect();
+        for tick in ["1", "2", "5", "10"] {
+            assert!(lines.contains(&tick), "tick {tick} is not drawn");
+        }
+        assert!(!lines.contains(&"1.0") && !lines.contains(&"10.0"), "plotters' float ticks drawn");
     }
 
     #[test]
