@@ -282,6 +282,18 @@ fn meta(log: &Log, key: &str) -> Option<f64> {
     log.metadata.get(key).and_then(|v| v.parse().ok())
 }
 
+/// A run's (Ca, Re, d0), as its case set them.
+fn ca_re_d0(log: &Log) -> (Option<f64>, Option<f64>, Option<f64>) {
+    (meta(log, "ca"), meta(log, "re"), meta(log, "release_spacing"))
+}
+
+/// The leading columns of a table row: Ca, Re, d0 and the cells per diameter.
+fn table_keys(log: &Log) -> [String; 4] {
+    let (ca, re, d0) = ca_re_d0(log);
+    let cpd = log.metadata.get("cells_per_diameter").cloned().unwrap_or_default();
+    [num(ca), num(re), num(d0), cpd]
+}
+
 /// A table value to four digits, "—" where there is none.
 fn cell4(v: Option<f64>) -> String {
     v.map_or_else(|| "—".to_string(), |v| format!("{v:.4}"))
@@ -357,7 +369,7 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
     if pairs.is_empty() {
         return Ok(());
     }
-    let key = |log: &Log| (meta(log, "ca"), meta(log, "re"), meta(log, "release_spacing"));
+    let key = ca_re_d0;
     pairs.sort_by(|a, b| {
         let (ka, kb) = (key(a.0), key(b.0));
         let o = |x: Option<f64>| x.unwrap_or(f64::NAN);
@@ -370,10 +382,8 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
         "ca,re,d0,cells_per_diameter,force_area,run,a_max_lead,a_max_trail,v_min_ratio_lead,v_min_ratio_trail,v_max_ratio_lead,v_max_ratio_trail,d_min,d_min_passage,d_max,d_end,normalisation\n",
     );
     for (log, name, rs) in &pairs {
-        let (ca, re, d0) = key(log);
         let cap = |id: usize| rs.iter().copied().find(|r| r.passage.capsule == id);
         let (lead, trail) = (cap(0), cap(1));
-        let cpd = log.metadata.get("cells_per_diameter").cloned().unwrap_or_default();
         let forces = super::report::force_area(log);
         let mut vals = vec![
             lead.map(|r| r.passage.a_max),
@@ -384,7 +394,7 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
             trail.and_then(|r| r.passage.v_max_ratio),
         ];
         vals.extend(gap_range(log.series.get("pair/0/d"), lead));
-        let keys = [num(ca), num(re), num(d0), cpd];
+        let keys = table_keys(log);
         let md_keys = [&keys[..], &[name.to_string()]].concat();
         let csv_keys = [&keys[..], &[forces, csv_name(name)]].concat();
         push_row(&mut md, &mut csv, &md_keys, &csv_keys, &vals, norm_name(lead));
@@ -434,8 +444,7 @@ fn trains(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], o
         "ca,re,d0,cells_per_diameter,force_area,run,place,a_max,v_min_ratio,v_max_ratio,d_min,d_min_passage,d_max,d_end,normalisation\n",
     );
     for (log, name, rs) in &trains {
-        let (ca, re, d0) = (meta(log, "ca"), meta(log, "re"), meta(log, "release_spacing"));
-        let cpd = log.metadata.get("cells_per_diameter").cloned().unwrap_or_default();
+        let keys = table_keys(log);
         let forces = super::report::force_area(log);
         let gaps = gaps(log);
         for r in rs {
@@ -443,9 +452,8 @@ fn trains(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], o
             // gap `id` lies between this capsule and the next; the last capsule has none
             let gap = gaps.iter().find(|g| g.0 == id).map(|g| g.1);
             let mut vals = vec![Some(r.passage.a_max), r.passage.v_min_ratio, r.passage.v_max_ratio];
-            vals.extend(gap.map_or([None; 4], |g| gap_range(Some(g), Some(r))));
+            vals.extend(gap_range(gap, Some(r)));
             let place = (id + 1).to_string();
-            let keys = [num(ca), num(re), num(d0), cpd.clone()];
             let md_keys = [&keys[..], &[name.to_string(), place.clone()]].concat();
             let csv_keys = [&keys[..], &[forces.clone(), csv_name(name), place]].concat();
             push_row(&mut md, &mut csv, &md_keys, &csv_keys, &vals, norm_name(Some(r)));
