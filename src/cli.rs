@@ -995,6 +995,10 @@ fn run_metadata(case: &Case, n_across: usize) -> BTreeMap<String, String> {
     if let Some(r) = &case.release {
         metadata.insert("release_distance".into(), r.distance.to_string());
         metadata.insert("release_count".into(), r.count.to_string());
+        if r.count > 1 {
+            // pair/<i>/gap is logged only below this: its absence then means "never closer"
+            metadata.insert("membrane_gap_reach".into(), capsule_view::diagnostics::MEMBRANE_GAP_REACH.to_string());
+        }
         if let Some(d) = r.spacing {
             metadata.insert("release_spacing".into(), d.to_string());
         }

@@ -16,7 +16,13 @@
 //!   place in the train (1 = leading) and the range of the gap to the capsule behind it (as in
 //!   the pair table, the window [t0 − 5, t0 + 10] that of the gap's leading capsule); Amax and
 //!   Vmin/Veq against the place, one curve per train (`train_amax`, `train_vmin`), and every gap
-//!   d_i(t) of each train (`gaps_<run>`).
+//!   d_i(t) of each train (`gaps_<run>`);
+//! * in both tables the membrane gap's minimum over the run, `gap min` (a): the smallest signed
+//!   distance between the two membranes, negative when they overlap
+//!   ([`crate::membrane::proximity`]). It is logged only while below the run's
+//!   `membrane_gap_reach` (0.5 a), so "> 0.5" (CSV: empty) when never closer, and "—" for logs
+//!   written before it; each run with one gets a chart of them against time
+//!   (`membrane_gap`, beside `interspacing`).
 //! * comparisons (`comparison.md`, `comparison.csv`): each capsule of a run against the same
 //!   capsule of a run that differs from it only in resolution (cells per diameter and membrane
 //!   level, the finer one the reference) or only in the release distance Dc (the longer one the
@@ -27,7 +33,7 @@
 //!
 //! Every chart's data is written beside it as `<stem>.csv` ([`super::plots::chart_csv`]).
 
-use super::passage::{gaps, min_in, value_at, EQ_LEAD, OVERSHOOT_WINDOW};
+use super::passage::{gaps, membrane_gaps, min_in, value_at, EQ_LEAD, OVERSHOOT_WINDOW};
 use super::plots::{write_chart, Chart, Curve};
 use super::replay::Log;
 use super::report::{file_safe, passage_curve, Row};
@@ -337,20 +343,58 @@ fn norm_name(r: Option<&Row>) -> &'static str {
     })
 }
 
-/// Appends one row to a table: its keys, the values (four digits in Markdown, six in CSV) and
-/// the normalisation.
+/// Appends one row to a table: its keys, the values (four digits in Markdown, six in CSV), the
+/// membrane gap's minimum ([`gap_min`]) and the normalisation.
 fn push_row(
     md: &mut String,
     csv: &mut String,
     md_keys: &[String],
     csv_keys: &[String],
     vals: &[Option<f64>],
+    gap: GapMin,
     norm: &str,
 ) {
     let md_cells: Vec<String> = md_keys.iter().cloned().chain(vals.iter().map(|v| cell4(*v))).collect();
-    *md += &format!("| {} | {norm} |\n", md_cells.join(" | "));
+    *md += &format!("| {} | {} | {norm} |\n", md_cells.join(" | "), gap.md());
     let csv_cells: Vec<String> = csv_keys.iter().cloned().chain(vals.iter().map(|v| cell6(*v))).collect();
-    *csv += &format!("{},{norm}\n", csv_cells.join(","));
+    *csv += &format!("{},{},{norm}\n", csv_cells.join(","), cell6(gap.value()));
+}
+
+/// The smallest membrane gap of a pair of neighbours over a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum GapMin {
+    /// The minimum of the logged series (a).
+    Min(f64),
+    /// The log has the series' reach but no sample: the membranes never came that close.
+    Beyond(f64),
+    /// The log predates the series.
+    NotLogged,
+}
+
+impl GapMin {
+    fn md(self) -> String {
+        match self {
+            GapMin::Min(v) => format!("{v:.4}"),
+            GapMin::Beyond(r) => format!("> {r}"),
+            GapMin::NotLogged => "—".into(),
+        }
+    }
+    fn value(self) -> Option<f64> {
+        match self {
+            GapMin::Min(v) => Some(v),
+            _ => None,
+        }
+    }
+}
+
+/// The membrane gap's minimum for gap `i` (between capsules i and i + 1) of a run.
+fn gap_min(log: &Log, i: usize) -> GapMin {
+    let logged = membrane_gaps(log).into_iter().find(|g| g.0 == i).and_then(|g| g.1.v.iter().copied().reduce(f64::min));
+    match (logged, meta(log, "membrane_gap_reach")) {
+        (Some(v), _) => GapMin::Min(v),
+        (None, Some(r)) => GapMin::Beyond(r),
+        (None, None) => GapMin::NotLogged,
+    }
 }
 
 /// Writes a table as `<stem>.md` and `<stem>.csv`.
@@ -376,10 +420,10 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
         o(ka.0).total_cmp(&o(kb.0)).then(o(ka.1).total_cmp(&o(kb.1))).then(o(kb.2).total_cmp(&o(ka.2)))
     });
     let mut md = String::from(
-        "| Ca | Re | d0 | cells/diam. | run | Amax lead | Amax trail | Vmin/Veq lead | Vmin/Veq trail | Vmax/Veq lead | Vmax/Veq trail | d min | d min in [t0 − 5, t0 + 10] | d max | d at end | norm. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| Ca | Re | d0 | cells/diam. | run | Amax lead | Amax trail | Vmin/Veq lead | Vmin/Veq trail | Vmax/Veq lead | Vmax/Veq trail | d min | d min in [t0 − 5, t0 + 10] | d max | d at end | gap min (a) | norm. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut csv = String::from(
-        "ca,re,d0,cells_per_diameter,force_area,run,a_max_lead,a_max_trail,v_min_ratio_lead,v_min_ratio_trail,v_max_ratio_lead,v_max_ratio_trail,d_min,d_min_passage,d_max,d_end,normalisation\n",
+        "ca,re,d0,cells_per_diameter,force_area,run,a_max_lead,a_max_trail,v_min_ratio_lead,v_min_ratio_trail,v_max_ratio_lead,v_max_ratio_trail,d_min,d_min_passage,d_max,d_end,membrane_gap_min,normalisation\n",
     );
     for (log, name, rs) in &pairs {
         let cap = |id: usize| rs.iter().copied().find(|r| r.passage.capsule == id);
@@ -397,7 +441,7 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
         let keys = table_keys(log);
         let md_keys = [&keys[..], &[name.to_string()]].concat();
         let csv_keys = [&keys[..], &[forces, csv_name(name)]].concat();
-        push_row(&mut md, &mut csv, &md_keys, &csv_keys, &vals, norm_name(lead));
+        push_row(&mut md, &mut csv, &md_keys, &csv_keys, &vals, gap_min(log, 0), norm_name(lead));
     }
     write_table(dir, "pairs", md, csv, out)?;
     // d(t) for each (Ca, Re): the d0 as curves, against t − t0 of the leader where it passed
@@ -438,10 +482,10 @@ fn trains(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], o
         return Ok(());
     }
     let mut md = String::from(
-        "| Ca | Re | d0 | cells/diam. | run | place (1 = leading) | Amax | Vmin/Veq | Vmax/Veq | gap to the next: d min | d min in [t0 − 5, t0 + 10] | d max | d at end | norm. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| Ca | Re | d0 | cells/diam. | run | place (1 = leading) | Amax | Vmin/Veq | Vmax/Veq | gap to the next: d min | d min in [t0 − 5, t0 + 10] | d max | d at end | gap min (a) | norm. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut csv = String::from(
-        "ca,re,d0,cells_per_diameter,force_area,run,place,a_max,v_min_ratio,v_max_ratio,d_min,d_min_passage,d_max,d_end,normalisation\n",
+        "ca,re,d0,cells_per_diameter,force_area,run,place,a_max,v_min_ratio,v_max_ratio,d_min,d_min_passage,d_max,d_end,membrane_gap_min,normalisation\n",
     );
     for (log, name, rs) in &trains {
         let keys = table_keys(log);
@@ -456,7 +500,9 @@ fn trains(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], o
             let place = (id + 1).to_string();
             let md_keys = [&keys[..], &[name.to_string(), place.clone()]].concat();
             let csv_keys = [&keys[..], &[forces.clone(), csv_name(name), place]].concat();
-            push_row(&mut md, &mut csv, &md_keys, &csv_keys, &vals, norm_name(Some(r)));
+            // the last capsule has no gap behind it
+            let gap_min = if gap.is_some() { gap_min(log, id) } else { GapMin::NotLogged };
+            push_row(&mut md, &mut csv, &md_keys, &csv_keys, &vals, gap_min, norm_name(Some(r)));
         }
     }
     write_table(dir, "trains", md, csv, out)?;
@@ -713,8 +759,17 @@ mod tests {
             // the area peak grows with Ca and along the train
             passage_series(&mut log, id, 10.0 + 2.0 * id as f64, ca * 0.1 * (1.0 + 0.1 * id as f64));
         }
+        if count > 1 {
+            log.metadata.insert("membrane_gap_reach".into(), "0.5".into());
+        }
         for i in 0..count.saturating_sub(1) {
             let t: Vec<f64> = (0..=1000).map(|k| k as f64 * 0.05).collect();
+            if d0 < 0.5 {
+                // a close release: the membranes come within reach around t = 10, closest 0.4
+                let (tg, v): (Vec<f64>, Vec<f64>) =
+                    t.iter().map(|&x| (x, 2.0 * d0 - 0.1 + 0.001 * (x - 10.0).powi(2))).filter(|p| p.1 < 0.5).unzip();
+                log.series.insert(format!("pair/{i}/gap"), Series { step: (0..tg.len() as u32).collect(), t: tg, v });
+            }
             let v = t.iter().map(|x| d0 + 0.01 * x).collect();
             log.series.insert(format!("pair/{i}/d"), Series { step: (0..t.len() as u32).collect(), t, v });
         }
@@ -753,8 +808,11 @@ mod tests {
 
     #[test]
     fn the_overview_names_a_pair_gap_by_its_run_and_a_train_gap_by_its_place() {
-        let runs =
-            vec![run("pair_ca0.35_re50_d1", 50.0, 0.35, 2, 1.0), run("train_ca0.35_re50_d1", 50.0, 0.35, 10, 1.0)];
+        let runs = vec![
+            run("pair_ca0.35_re50_d1", 50.0, 0.35, 2, 1.0),
+            run("train_ca0.35_re50_d1", 50.0, 0.35, 10, 1.0),
+            run("pair_ca0.35_re50_d0.25", 50.0, 0.35, 2, 0.25),
+        ];
         let (rows, notes) = summarize(&runs);
         assert!(notes.is_empty(), "{notes:?}");
         let font = std::env::var("CAPSULE_VIEW_FONT").is_ok()
@@ -770,7 +828,17 @@ mod tests {
         labels.dedup();
         let mut expected = vec!["pair_ca0.35_re50_d1".to_string()];
         expected.extend((1..=9).map(|i| format!("train_ca0.35_re50_d1 d{i}")));
+        expected.push("pair_ca0.35_re50_d0.25".into());
         assert_eq!(labels, expected);
+        // the membrane gap: only the close pair came within reach, while 0.4 + 0.001 (t − 10)² < 0.5, 0 < t < 20
+        let csv = std::fs::read_to_string(dir.join("membrane_gap.csv")).unwrap();
+        let pts: Vec<(&str, f64)> = csv
+            .lines()
+            .skip(1)
+            .map(|l| (l.split(',').next().unwrap(), l.split(',').nth(1).unwrap().parse().unwrap()))
+            .collect();
+        assert!(pts.iter().all(|p| p.0 == "pair_ca0.35_re50_d0.25"), "{csv}");
+        assert!(pts[0].1 < 0.051 && pts[pts.len() - 1].1 > 19.94, "{csv}");
         std::fs::remove_dir_all(&dir).ok();
     }
 
@@ -865,7 +933,10 @@ mod tests {
         assert_eq!((cells[6], cells[7]), ("1.0350", "1.0385"), "{md}");
         // d = d0 + 0.01 t: its minimum at t = 0, and over the leader's window [t0 − 5, t0 + 10]
         // (t0 = 10) at t = 5
-        assert_eq!((cells[12], cells[13], cells[16]), ("1.0000", "1.0500", "single"), "{md}");
+        assert_eq!((cells[12], cells[13], cells[17]), ("1.0000", "1.0500", "single"), "{md}");
+        // the membrane gap: never within reach at d0 = 1, its logged minimum at d0 = 0.25
+        let close: Vec<&str> = lines[1].split('|').map(str::trim).collect();
+        assert_eq!((cells[16], close[16]), ("> 0.5", "0.4000"), "{md}");
         let csv = std::fs::read_to_string(dir.join("pairs.csv")).unwrap();
         assert_eq!(csv.lines().count(), 3);
         // the train's Amax by place rises along the train as built
@@ -892,7 +963,8 @@ mod tests {
             } else {
                 assert_eq!((cells[10], cells[11], cells[12], cells[13]), ("—", "—", "—", "—"), "{md}");
             }
-            assert_eq!(cells[14], "single", "{md}");
+            assert_eq!(cells[14], if k < 9 { "> 0.5" } else { "—" }, "{md}");
+            assert_eq!(cells[15], "single", "{md}");
         }
         assert_eq!(std::fs::read_to_string(dir.join("trains.csv")).unwrap().lines().count(), 11);
         // ten capsules, nine gaps

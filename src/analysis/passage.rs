@@ -114,10 +114,20 @@ pub fn capsule_ids(log: &Log) -> Vec<usize> {
 /// The interspacing series `pair/<i>/d` of a log (gap `i` between capsules `i` and `i + 1`),
 /// sorted by `i`.
 pub fn gaps(log: &Log) -> Vec<(usize, &Series)> {
+    pair_series(log, crate::record::paths::PAIR_SERIES.0)
+}
+
+/// The membrane-gap series `pair/<i>/gap` of a log, sorted by `i` (logged only while the gap is
+/// below the reach in the metadata's `membrane_gap_reach`; none in logs written before it).
+pub fn membrane_gaps(log: &Log) -> Vec<(usize, &Series)> {
+    pair_series(log, crate::record::paths::PAIR_GAP_SERIES.0)
+}
+
+fn pair_series<'a>(log: &'a Log, suffix: &str) -> Vec<(usize, &'a Series)> {
     let mut gaps: Vec<(usize, &Series)> = log
         .series
         .iter()
-        .filter_map(|(n, s)| Some((n.strip_prefix("pair/")?.strip_suffix("/d")?.parse().ok()?, s)))
+        .filter_map(|(n, s)| Some((n.strip_prefix("pair/")?.strip_suffix(suffix)?.strip_suffix('/')?.parse().ok()?, s)))
         .collect();
     gaps.sort_unstable_by_key(|g| g.0);
     gaps

@@ -2,8 +2,8 @@
 //! normalisation of SPEC.md (pairs and trains by the single capsule's Veq at the same Re and Ca
 //! when that run is among the inputs), written as `summary.json` and `summary.csv`.
 
-use super::passage::{capsule_ids, gaps, passage, Passage};
-use super::replay::Log;
+use super::passage::{capsule_ids, gaps, membrane_gaps, passage, Passage};
+use super::replay::{Log, Series};
 use crate::error::{Error, Result};
 use crate::scene::W;
 use serde::Serialize;
@@ -245,26 +245,30 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
             .collect();
         emit(dir, f.stem, &time_chart(f.title, f.y_label, &curves), &mut written)?;
     }
-    // interspacings of every run: a pair's one gap by the run's name, a train's gaps numbered
-    // from the front as in its own figure (d1 between capsules 1 and 2)
-    let mut d = Vec::new();
-    for ((_, log), case) in runs.iter().zip(&names) {
-        let run_gaps = gaps(log);
-        for &(i, s) in &run_gaps {
-            let label = if run_gaps.len() == 1 { case.clone() } else { format!("{case} d{}", i + 1) };
-            d.push(Curve::line(label, s.t.iter().copied().zip(s.v.iter().copied()).collect()));
+    // interspacings and membrane gaps of every run: a pair's one gap by the run's name, a
+    // train's gaps numbered from the front as in its own figure (d1 between capsules 1 and 2)
+    type PairSeries = fn(&Log) -> Vec<(usize, &Series)>;
+    let pair_charts: [(PairSeries, &str, &str, &str, bool); 2] = [
+        (gaps, "interspacing", "Interspacing of neighbours", "d = |xc_i − xc_i+1| / 2a − 1", true),
+        // only from logs that have it (written after the membrane gap was added)
+        (membrane_gaps, "membrane_gap", "Membrane gap of neighbours (< 0: overlap)", "gap (a)", false),
+    ];
+    for (series, stem, title, y_label, always) in pair_charts {
+        let mut d = Vec::new();
+        for ((_, log), case) in runs.iter().zip(&names) {
+            let run_gaps = series(log);
+            for &(i, s) in &run_gaps {
+                let label = if run_gaps.len() == 1 { case.clone() } else { format!("{case} d{}", i + 1) };
+                d.push(Curve::line(label, s.t.iter().copied().zip(s.v.iter().copied()).collect()));
+            }
         }
+        if d.is_empty() && !always {
+            continue;
+        }
+        let ch =
+            Chart { title, x_label: "t (a/U0)", y_label, curves: &d, markers: false, duct_outline: None, view: None };
+        emit(dir, stem, &ch, &mut written)?;
     }
-    let ch = Chart {
-        title: "Interspacing of neighbours",
-        x_label: "t (a/U0)",
-        y_label: "d = |xc_i − xc_i+1| / 2a − 1",
-        curves: &d,
-        markers: false,
-        duct_outline: None,
-        view: None,
-    };
-    emit(dir, "interspacing", &ch, &mut written)?;
     // trajectories in the mid-plane
     let mut sections: Vec<String> = Vec::new();
     let mut tr = Vec::new();

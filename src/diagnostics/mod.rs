@@ -36,6 +36,23 @@ pub struct CapsuleScalars {
     pub volume_correction: f64,
 }
 
+/// How far apart two membranes may be for their gap to be sought (a): half a radius, 8 cells at
+/// 32 cells per diameter, four times the reach of the interpolation kernel.
+pub const MEMBRANE_GAP_REACH: f64 = 0.5;
+
+/// Scalars of a pair of capsules released one after the other (ids `i` and `i + 1`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairScalars {
+    /// The leading capsule's id.
+    pub i: usize,
+    /// Interspacing d = |xc_i − xc_(i+1)| / 2 − 1 (SPEC.md), from the centroids.
+    pub d: f64,
+    /// Membrane gap (a): the smallest signed distance between the two membranes, negative when
+    /// they overlap ([`crate::membrane::proximity`]); `None` while it exceeds
+    /// [`MEMBRANE_GAP_REACH`].
+    pub gap: Option<f64>,
+}
+
 /// Scalar diagnostics of the flow after a step.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FluidScalars {

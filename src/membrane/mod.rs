@@ -47,6 +47,8 @@
 //!   on a sphere, A_i the mixed Voronoi area) and the energy `2 Eb Σ (κ_i − κ0)² A_i`.
 //! * [`fit`] — two-ring patches, monomials and the small Householder least-squares solver.
 //! * [`shapes`] — the biconcave (Evans–Fung) test shape and its exact κ, κg, Δsκ.
+//! * [`proximity`] — the membrane gap of two capsules: smallest signed surface-to-surface
+//!   distance, negative when they overlap.
 //! * [`volume`] — the optional minimal-norm volume correction (reported whenever used).
 
 pub mod bending;
@@ -56,6 +58,7 @@ pub mod geometry;
 pub mod juelicher;
 pub mod law;
 pub mod mesh;
+pub mod proximity;
 pub mod shapes;
 pub mod volume;
 

@@ -132,7 +132,7 @@ impl Observer for Recorders {
         t: f64,
         s: &[CapsuleScalars],
         membrane: [f64; 5],
-        pairs: &[(usize, f64)],
+        pairs: &[crate::diagnostics::PairScalars],
     ) -> Result<()> {
         if let Some(m) = self.mcap.as_mut() {
             for ((name, _, _), v) in paths::MEMBRANE_SOLVER_SERIES.iter().zip(membrane.iter()) {
@@ -143,8 +143,11 @@ impl Observer for Recorders {
                     m.write(&paths::capsule_series(c.id, suffix), step, t, *v)?;
                 }
             }
-            for (i, d) in pairs {
-                m.write(&paths::pair_series(*i), step, t, *d)?;
+            for p in pairs {
+                m.write(&paths::pair_series(p.i), step, t, p.d)?;
+                if let Some(g) = p.gap {
+                    m.write(&paths::pair_gap_series(p.i), step, t, g)?;
+                }
             }
         }
         if let Some(r) = self.rerun.as_mut() {

@@ -113,9 +113,22 @@ pub const OUTLINE_SERIES: (&str, &str, &str) =
 pub const PAIR_SERIES: (&str, &str, &str) =
     ("d", "1", "interspacing |xc_i - xc_(i+1)| / 2 - 1 (a) of capsules i and i + 1");
 
+/// Membrane gap of the pair of capsules i, i + 1: `pair/<i>/gap`, logged only while it is below
+/// [`crate::diagnostics::MEMBRANE_GAP_REACH`].
+pub const PAIR_GAP_SERIES: (&str, &str, &str) = (
+    "gap",
+    "a",
+    "membrane gap: smallest signed distance between the membranes of capsules i and i + 1 (negative: overlap depth), logged while below 0.5 a",
+);
+
 /// Series name of a pair quantity.
 pub fn pair_series(i: usize) -> String {
     format!("pair/{i}/{}", PAIR_SERIES.0)
+}
+
+/// Series name of a pair's membrane gap.
+pub fn pair_gap_series(i: usize) -> String {
+    format!("pair/{i}/{}", PAIR_GAP_SERIES.0)
 }
 
 /// Series name of a capsule quantity.

@@ -37,7 +37,8 @@ fn describe(name: &str) -> (&'static str, &'static str) {
     }
     let suffix = name.rsplit('/').next().unwrap_or(name);
     if name.starts_with("pair/") {
-        return (paths::PAIR_SERIES.1, paths::PAIR_SERIES.2);
+        let (_, u, w) = if suffix == paths::PAIR_GAP_SERIES.0 { paths::PAIR_GAP_SERIES } else { paths::PAIR_SERIES };
+        return (u, w);
     }
     paths::CAPSULE_SERIES.iter().find(|(s, _, _)| *s == suffix).map_or(("", ""), |(_, u, w)| (*u, *w))
 }

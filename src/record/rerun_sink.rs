@@ -277,14 +277,17 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
         a.extend(markers("reduced_area"));
         let mut panels = vec![ts("V [U0] ◆ Veq Vmin Vmax", v), ts("A ◆ Amax", a), ts("σ2 max [Gs]", per("sigma2_max"))];
         if d.capsules > 1 {
-            panels.push(ts("d [a]", (0..d.capsules - 1).map(paths::pair_series)));
+            panels.push(ts("d", (0..d.capsules - 1).map(paths::pair_series)));
         }
-        let health = vec![
+        let mut health = vec![
             ts("(V − V0)/V0", per("volume_drift")),
             ts("wall gap [cells]", per("wall_distance")),
             ts("smallest triangle angle [°]", per("min_angle")),
             ts("near-wall nodes", per("near_wall")),
         ];
+        if d.capsules > 1 {
+            health.push(ts("membrane gap [a]", (0..d.capsules - 1).map(paths::pair_gap_series)));
+        }
         Tabs::new([
             Vertical::new(panels).with_name("Capsules").into(),
             Grid::new(health).with_name("Membrane health").into(),
@@ -582,7 +585,7 @@ impl RerunSink {
         t: f64,
         s: &[crate::diagnostics::CapsuleScalars],
         membrane: [f64; 5],
-        pairs: &[(usize, f64)],
+        pairs: &[crate::diagnostics::PairScalars],
     ) -> Result<()> {
         if self.capsules_seen.is_empty() && !s.is_empty() {
             for (name, unit, what) in paths::MEMBRANE_SOLVER_SERIES {
@@ -605,14 +608,18 @@ impl RerunSink {
                 self.push(&name, step, t, v)?;
             }
         }
-        for (i, d) in pairs {
-            let name = paths::pair_series(*i);
-            if !self.pairs_seen.contains(i) {
-                self.pairs_seen.push(*i);
-                let (_, unit, what) = paths::PAIR_SERIES;
-                style_series(&self.rec, &name, unit, what, Some(capsule_color(*i)))?;
+        for p in pairs {
+            let (name, gap) = (paths::pair_series(p.i), paths::pair_gap_series(p.i));
+            if !self.pairs_seen.contains(&p.i) {
+                self.pairs_seen.push(p.i);
+                for (n, (_, unit, what)) in [(&name, paths::PAIR_SERIES), (&gap, paths::PAIR_GAP_SERIES)] {
+                    style_series(&self.rec, n, unit, what, Some(capsule_color(p.i)))?;
+                }
             }
-            self.push(&name, step, t, *d)?;
+            self.push(&name, step, t, p.d)?;
+            if let Some(g) = p.gap {
+                self.push(&gap, step, t, g)?;
+            }
         }
         Ok(())
     }

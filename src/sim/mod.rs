@@ -43,12 +43,14 @@
 
 use crate::capsule::{Capsule, CapsuleParams, Limits};
 use crate::case::{Case, GeometryKind, Initial, MembraneLimit, ReleaseSpec};
-use crate::diagnostics::{self, CapsuleScalars, MidPlane};
+use crate::diagnostics::{self, CapsuleScalars, MidPlane, PairScalars};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Status;
 use crate::fluid::{slot_position, Fluid, FluidConfig};
+use crate::membrane::proximity::{membrane_gap, Surface};
 use crate::scene::{profile::DuctProfile, walls::wall_distance, W};
 use observe::{MeshFrame, Observer, SimState, SimStateView, Wants};
+use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
@@ -674,17 +676,28 @@ impl Simulation {
             .collect()
     }
 
-    /// Interspacing `d = |xc_i − xc_j|/2 − 1` of each pair of capsules released one after the
-    /// other (ids i and i + 1, both in the domain): (i, d).
-    pub fn interspacings(scalars: &[CapsuleScalars]) -> Vec<(usize, f64)> {
-        let mut out = Vec::new();
+    /// Each pair of capsules released one after the other (ids i and i + 1, both in the
+    /// domain): the interspacing `d = |xc_i − xc_j|/2 − 1` from the scalars' centroids and the
+    /// membrane gap from the meshes (pairs in parallel).
+    pub fn pair_scalars(&self, scalars: &[CapsuleScalars]) -> Result<Vec<PairScalars>> {
+        let surface = |id: usize| self.capsules.iter().find(|c| c.id == id).map(|c| Surface { mesh: &c.mesh, x: &c.x });
+        let mut pairs = Vec::new();
         for a in scalars {
             if let Some(b) = scalars.iter().find(|b| b.id == a.id + 1) {
                 let d2: f64 = (0..3).map(|k| (a.centroid[k] - b.centroid[k]).powi(2)).sum();
-                out.push((a.id, d2.sqrt() / 2.0 - 1.0));
+                pairs.push((a.id, d2.sqrt() / 2.0 - 1.0, surface(a.id).zip(surface(b.id))));
             }
         }
-        out
+        pairs
+            .into_par_iter()
+            .map(|(i, d, s)| {
+                let gap = match s {
+                    Some((sa, sb)) => membrane_gap(sa, sb, diagnostics::MEMBRANE_GAP_REACH)?,
+                    None => None,
+                };
+                Ok(PairScalars { i, d, gap })
+            })
+            .collect()
     }
 
     /// Next step size and the limit that set it.
@@ -920,7 +933,7 @@ impl Simulation {
             return Ok(());
         }
         let s = self.capsule_scalars()?;
-        let pairs = Simulation::interspacings(&s);
+        let pairs = self.pair_scalars(&s)?;
         let near: usize = self.capsules.iter().map(|c| c.near_wall).sum();
         let (el, be) = self.dt_membrane;
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };

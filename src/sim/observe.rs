@@ -38,7 +38,7 @@ pub trait Observer {
         _t: f64,
         _s: &[CapsuleScalars],
         _membrane: [f64; 5],
-        _pairs: &[(usize, f64)],
+        _pairs: &[crate::diagnostics::PairScalars],
     ) -> Result<()> {
         Ok(())
     }
