@@ -63,6 +63,17 @@ impl Curve {
     fn finite_points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
         self.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite())
     }
+
+    /// The polyline's pieces: a point with a non-finite coordinate breaks it (a hole in a
+    /// series, e.g. a membrane gap not logged while beyond its reach), so nothing is drawn
+    /// across it.
+    fn finite_runs(&self) -> Vec<Vec<(f64, f64)>> {
+        self.points
+            .split(|p| !(p.0.is_finite() && p.1.is_finite()))
+            .filter(|r| !r.is_empty())
+            .map(<[(f64, f64)]>::to_vec)
+            .collect()
+    }
 }
 
 /// A chart of curves with labelled axes.
@@ -312,13 +323,21 @@ where
                 .label(curve.label.clone())
         } else if c.markers {
             // the points, joined by a thin line in their order
-            draw_line(&mut chart, pts.clone(), color.stroke_width(1), dash)?;
+            for run in curve.finite_runs() {
+                draw_line(&mut chart, run, color.stroke_width(1), dash)?;
+            }
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
                 .map_err(rr)?
                 .label(curve.label.clone())
         } else {
-            draw_line(&mut chart, pts, color.stroke_width(width), dash)?.label(curve.label.clone())
+            // the first piece carries the legend entry
+            let mut runs = curve.finite_runs().into_iter();
+            let first = runs.next().unwrap_or_default();
+            for run in runs {
+                draw_line(&mut chart, run, color.stroke_width(width), dash)?;
+            }
+            draw_line(&mut chart, first, color.stroke_width(width), dash)?.label(curve.label.clone())
         };
         series.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
     }
@@ -470,6 +489,13 @@ mod tests {
 
     fn chart<'a>(curves: &'a [Curve], markers: bool) -> Chart<'a> {
         Chart { title: "t", x_label: "Re", y_label: "Amax", curves, markers, duct_outline: None, view: None }
+    }
+
+    #[test]
+    fn a_non_finite_point_breaks_a_line() {
+        let c = Curve::line("g".into(), vec![(0.0, 0.0), (1.0, 1.0), (f64::NAN, f64::NAN), (3.0, 3.0), (4.0, f64::NAN)]);
+        assert_eq!(c.finite_runs(), vec![vec![(0.0, 0.0), (1.0, 1.0)], vec![(3.0, 3.0)]]);
+        assert_eq!(c.finite_points().count(), 3);
     }
 
     #[test]

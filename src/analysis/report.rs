@@ -220,6 +220,23 @@ pub(crate) fn passage_curve(log: &Log, r: &Row, q: &str, scale: f64, label: Stri
     Some(super::plots::Curve::line(label, points))
 }
 
+/// The points (t, v) of a series, with a point (NaN, NaN) wherever two samples lie more than four
+/// times the median sampling interval apart, so that a plot does not join across a hole (a
+/// series logged only part of the time, such as the membrane gap beyond its reach).
+pub(crate) fn with_holes(s: &Series) -> Vec<(f64, f64)> {
+    let mut dt: Vec<f64> = s.t.windows(2).map(|w| w[1] - w[0]).collect();
+    dt.sort_unstable_by(f64::total_cmp);
+    let limit = dt.get(dt.len() / 2).map_or(f64::INFINITY, |m| 4.0 * m);
+    let mut out = Vec::with_capacity(s.t.len());
+    for (k, (&t, &v)) in s.t.iter().zip(&s.v).enumerate() {
+        if k > 0 && t - s.t[k - 1] > limit {
+            out.push((f64::NAN, f64::NAN));
+        }
+        out.push((t, v));
+    }
+    out
+}
+
 /// The report's plots (PNG + SVG + CSV) in `dir`: V/Vref and A against t − t0, σ2 max and mean
 /// against t − t0, the interspacings d(t), the centroid trajectories in the mid-plane and the
 /// membrane sections of every run, then the study's figures and tables
@@ -259,7 +276,7 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
             let run_gaps = series(log);
             for &(i, s) in &run_gaps {
                 let label = if run_gaps.len() == 1 { case.clone() } else { format!("{case} d{}", i + 1) };
-                d.push(Curve::line(label, s.t.iter().copied().zip(s.v.iter().copied()).collect()));
+                d.push(Curve::line(label, with_holes(s)));
             }
         }
         if d.is_empty() && !always {
@@ -351,6 +368,18 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_hole_in_a_series_breaks_its_curve() {
+        // sampled every 0.1 from 0 to 1, then not again until 3 (beyond reach), then to 3.5
+        let t: Vec<f64> = (0..=10).map(|k| 0.1 * k as f64).chain((0..=5).map(|k| 3.0 + 0.1 * k as f64)).collect();
+        let s = Series { step: (0..t.len() as u32).collect(), v: t.iter().map(|x| x * 2.0).collect(), t };
+        let p = with_holes(&s);
+        assert_eq!(p.len(), 11 + 1 + 6);
+        assert!(p[11].0.is_nan() && p[11].1.is_nan(), "{p:?}");
+        assert_eq!((p[10], p[12]), ((1.0, 2.0), (3.0, 6.0)));
+        assert!(p.iter().enumerate().all(|(k, q)| k == 11 || q.0.is_finite()));
+    }
 
     fn log(case: &str, cpd: u32) -> Log {
         let mut l = Log::default();
