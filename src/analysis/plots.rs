@@ -493,7 +493,8 @@ mod tests {
 
     #[test]
     fn a_non_finite_point_breaks_a_line() {
-        let c = Curve::line("g".into(), vec![(0.0, 0.0), (1.0, 1.0), (f64::NAN, f64::NAN), (3.0, 3.0), (4.0, f64::NAN)]);
+        let c =
+            Curve::line("g".into(), vec![(0.0, 0.0), (1.0, 1.0), (f64::NAN, f64::NAN), (3.0, 3.0), (4.0, f64::NAN)]);
         assert_eq!(c.finite_runs(), vec![vec![(0.0, 0.0), (1.0, 1.0)], vec![(3.0, 3.0)]]);
         assert_eq!(c.finite_points().count(), 3);
     }

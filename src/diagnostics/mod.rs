@@ -37,7 +37,8 @@ pub struct CapsuleScalars {
 }
 
 /// How far apart two membranes may be for their gap to be sought (a): half a radius, 8 cells at
-/// 32 cells per diameter, four times the reach of the interpolation kernel.
+/// 32 cells per diameter (the interpolation kernel reaches 2 cells). Farther apart, the two
+/// membranes do not interact through the grid, and no gap is reported.
 pub const MEMBRANE_GAP_REACH: f64 = 0.5;
 
 /// Scalars of a pair of capsules released one after the other (ids `i` and `i + 1`).
