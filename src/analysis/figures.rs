@@ -16,7 +16,8 @@
 //!   place in the train (1 = leading) and the range of the gap to the capsule behind it (as in
 //!   the pair table, the window [t0 − 5, t0 + 10] that of the gap's leading capsule); Amax and
 //!   Vmin/Veq against the place, one curve per train (`train_amax`, `train_vmin`), and every gap
-//!   d_i(t) of each train (`gaps_<run>`);
+//!   d_i(t) of each train (`gaps_<run>`) and, for logs that have them, its membrane gaps
+//!   (`membrane_gaps_<run>`, broken where a gap was beyond reach);
 //! * in both tables the membrane gap's minimum over the run, `gap min` (a): the smallest signed
 //!   distance between the two membranes, negative when they overlap
 //!   ([`crate::membrane::proximity`]). It is logged only while below the run's
@@ -33,10 +34,10 @@
 //!
 //! Every chart's data is written beside it as `<stem>.csv` ([`super::plots::chart_csv`]).
 
-use super::passage::{gaps, membrane_gaps, min_in, value_at, EQ_LEAD, OVERSHOOT_WINDOW};
+use super::passage::{gaps, membrane_gaps, min_in, value_at, PairSeries, EQ_LEAD, OVERSHOOT_WINDOW};
 use super::plots::{write_chart, Chart, Curve};
 use super::replay::Log;
-use super::report::{file_safe, passage_curve, Row};
+use super::report::{file_safe, passage_curve, with_holes, Row};
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -524,25 +525,32 @@ fn trains(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], o
         let ch = Chart { title, x_label: x, y_label: y, curves: &c, markers: true, duct_outline: None, view: None };
         emit(dir, stem, &ch, written)?;
     }
+    // the centroids' gaps and, where the log has them, the membranes' gaps of each train
+    let charts: [(PairSeries, &str, &str, &str); 2] = [
+        (gaps, "gaps", "gaps between neighbours", "d = |xc_i − xc_i+1| / 2a − 1"),
+        (membrane_gaps, "membrane_gaps", "membrane gaps between neighbours (< 0: overlap)", "gap (a)"),
+    ];
     for (log, name, _) in &trains {
-        let curves: Vec<Curve> = gaps(log)
-            .into_iter()
-            .map(|(i, s)| {
-                let label = format!("d{} (capsules {} and {})", i + 1, i + 1, i + 2);
-                Curve::line(label, s.t.iter().copied().zip(s.v.iter().copied()).collect())
-            })
-            .collect();
-        let title = format!("{name}: gaps between neighbours");
-        let ch = Chart {
-            title: &title,
-            x_label: "t (a/U0)",
-            y_label: "d = |xc_i − xc_i+1| / 2a − 1",
-            curves: &curves,
-            markers: false,
-            duct_outline: None,
-            view: None,
-        };
-        emit(dir, &format!("gaps_{}", file_safe(name)), &ch, written)?;
+        for (series, stem, what, y_label) in charts {
+            let curves: Vec<Curve> = series(log)
+                .into_iter()
+                .map(|(i, s)| Curve::line(format!("d{} (capsules {} and {})", i + 1, i + 1, i + 2), with_holes(s)))
+                .collect();
+            if curves.is_empty() {
+                continue;
+            }
+            let title = format!("{name}: {what}");
+            let ch = Chart {
+                title: &title,
+                x_label: "t (a/U0)",
+                y_label,
+                curves: &curves,
+                markers: false,
+                duct_outline: None,
+                view: None,
+            };
+            emit(dir, &format!("{stem}_{}", file_safe(name)), &ch, written)?;
+        }
     }
     Ok(())
 }
@@ -972,6 +980,8 @@ mod tests {
         let gaps: std::collections::BTreeSet<&str> =
             csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
         assert_eq!(gaps.len(), 9);
+        // the d0 = 1 train's membranes never came within reach: no membrane-gap chart
+        assert!(!dir.join("membrane_gaps_train_ca0.35_re50_d1.csv").exists());
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -111,6 +111,9 @@ pub fn capsule_ids(log: &Log) -> Vec<usize> {
     ids
 }
 
+/// A function picking one kind of pair series from a log ([`gaps`], [`membrane_gaps`]).
+pub type PairSeries = fn(&Log) -> Vec<(usize, &Series)>;
+
 /// The interspacing series `pair/<i>/d` of a log (gap `i` between capsules `i` and `i + 1`),
 /// sorted by `i`.
 pub fn gaps(log: &Log) -> Vec<(usize, &Series)> {

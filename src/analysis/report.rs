@@ -2,7 +2,7 @@
 //! normalisation of SPEC.md (pairs and trains by the single capsule's Veq at the same Re and Ca
 //! when that run is among the inputs), written as `summary.json` and `summary.csv`.
 
-use super::passage::{capsule_ids, gaps, membrane_gaps, passage, Passage};
+use super::passage::{capsule_ids, gaps, membrane_gaps, passage, PairSeries, Passage};
 use super::replay::{Log, Series};
 use crate::error::{Error, Result};
 use crate::scene::W;
@@ -264,7 +264,6 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
     }
     // interspacings and membrane gaps of every run: a pair's one gap by the run's name, a
     // train's gaps numbered from the front as in its own figure (d1 between capsules 1 and 2)
-    type PairSeries = fn(&Log) -> Vec<(usize, &Series)>;
     let pair_charts: [(PairSeries, &str, &str, &str, bool); 2] = [
         (gaps, "interspacing", "Interspacing of neighbours", "d = |xc_i − xc_i+1| / 2a − 1", true),
         // only from logs that have it (written after the membrane gap was added)
