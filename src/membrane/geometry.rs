@@ -36,8 +36,9 @@ fn check_out(mesh: &Mesh, x: &[Vector3<f64>], n_out: usize) -> Result<()> {
     Ok(())
 }
 
+/// `N_t`: twice the triangle's area times its outward unit normal.
 #[inline]
-fn twice_area_normal(x: &[Vector3<f64>], t: &[usize; 3]) -> Vector3<f64> {
+pub(crate) fn twice_area_normal(x: &[Vector3<f64>], t: &[usize; 3]) -> Vector3<f64> {
     (x[t[1]] - x[t[0]]).cross(&(x[t[2]] - x[t[0]]))
 }
 

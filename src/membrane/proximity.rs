@@ -20,9 +20,8 @@
 
 use nalgebra::Vector3;
 
-use super::geometry::node_normals;
+use super::geometry::twice_area_normal;
 use super::mesh::Mesh;
-use crate::error::Result;
 
 /// One closed membrane at its current positions.
 #[derive(Clone, Copy)]
@@ -32,47 +31,34 @@ pub struct Surface<'a> {
 }
 
 /// The membrane gap g of two surfaces (see the module docs), `None` when g ≥ `reach`.
-pub fn membrane_gap(a: Surface<'_>, b: Surface<'_>, reach: f64) -> Result<Option<f64>> {
-    let g = one_way(a, b, reach)?.min(one_way(b, a, reach)?);
-    Ok((g < reach).then_some(g))
+pub fn membrane_gap(a: Surface<'_>, b: Surface<'_>, reach: f64) -> Option<f64> {
+    let g = one_way(a, b, reach).min(one_way(b, a, reach));
+    (g < reach).then_some(g)
 }
 
 /// min over the nodes p of `b` near `a` of δ_a(p); +∞ when none is near.
-fn one_way(a: Surface<'_>, b: Surface<'_>, reach: f64) -> Result<f64> {
+fn one_way(a: Surface<'_>, b: Surface<'_>, reach: f64) -> f64 {
     let (a_lo, a_hi) = bounds(a.x, reach);
     let (b_lo, b_hi) = bounds(b.x, reach);
     let near_a: Vec<usize> = (0..a.x.len()).filter(|&i| inside(&a.x[i], &b_lo, &b_hi)).collect();
-    let probes = b.x.iter().filter(|p| inside(p, &a_lo, &a_hi));
-    let mut normals: Option<Vec<Vector3<f64>>> = None;
+    let tris = a.mesh.triangles();
     let mut best = f64::INFINITY;
-    for p in probes {
+    for p in b.x.iter().filter(|p| inside(p, &a_lo, &a_hi)) {
         let Some(q) =
             near_a.iter().copied().min_by(|&i, &j| (a.x[i] - p).norm_squared().total_cmp(&(a.x[j] - p).norm_squared()))
         else {
-            break;
+            return best; // no node of a near b
         };
-        let n = match normals.as_ref() {
-            Some(n) => n,
-            None => {
-                let mut n = vec![Vector3::zeros(); a.x.len()];
-                node_normals(a.mesh, a.x, &mut n)?;
-                normals.insert(n)
-            }
-        };
-        let tris = a.mesh.triangles();
-        let dist = a
-            .mesh
-            .node_corners(q)
-            .iter()
-            .map(|&(t, _)| {
-                let [i, j, k] = tris[t];
-                (closest_on_triangle(p, &a.x[i], &a.x[j], &a.x[k]) - p).norm()
-            })
-            .fold(f64::INFINITY, f64::min);
-        let signed = if (p - a.x[q]).dot(&n[q]) < 0.0 { -dist } else { dist };
-        best = best.min(signed);
+        // over q's one-ring: the closest point and the (unnormalised) area-weighted normal n_q
+        let (mut dist, mut n_q) = (f64::INFINITY, Vector3::zeros());
+        for &(t, _) in a.mesh.node_corners(q) {
+            let [i, j, k] = tris[t];
+            dist = dist.min((closest_on_triangle(p, &a.x[i], &a.x[j], &a.x[k]) - p).norm());
+            n_q += twice_area_normal(a.x, &tris[t]);
+        }
+        best = best.min(if (p - a.x[q]).dot(&n_q) < 0.0 { -dist } else { dist });
     }
-    Ok(best)
+    best
 }
 
 /// The bounding box of `x`, widened by `pad` on every side.
@@ -127,6 +113,7 @@ pub fn closest_on_triangle(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>,
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::Result;
 
     fn shifted(m: &Mesh, shift: [f64; 3], scale: f64) -> Vec<Vector3<f64>> {
         m.reference.iter().map(|p| p * scale + Vector3::from(shift)).collect()
@@ -158,12 +145,12 @@ mod tests {
         let xa = shifted(&m, [0.0; 3], 1.0);
         for g in [0.3, 0.05, -0.2] {
             let xb = shifted(&m, [2.0 + g, 0.0, 0.0], 1.0);
-            let got = membrane_gap(Surface { mesh: &m, x: &xa }, Surface { mesh: &m, x: &xb }, 0.5)?;
-            let got = got.ok_or_else(|| crate::error::Error::Geometry(format!("no gap found at {g}")))?;
+            let got = membrane_gap(Surface { mesh: &m, x: &xa }, Surface { mesh: &m, x: &xb }, 0.5)
+                .ok_or_else(|| crate::error::Error::Geometry(format!("no gap found at {g}")))?;
             assert!((got - g).abs() < 0.01, "g = {g}: {got}");
         }
         let far = shifted(&m, [2.6, 0.0, 0.0], 1.0);
-        assert_eq!(membrane_gap(Surface { mesh: &m, x: &xa }, Surface { mesh: &m, x: &far }, 0.5)?, None);
+        assert_eq!(membrane_gap(Surface { mesh: &m, x: &xa }, Surface { mesh: &m, x: &far }, 0.5), None);
         Ok(())
     }
 
@@ -175,8 +162,8 @@ mod tests {
         let m = Mesh::icosphere(3)?;
         let big = shifted(&m, [0.0; 3], 1.0);
         let small = shifted(&m, [0.2, 0.0, 0.0], 0.4);
-        let got = membrane_gap(Surface { mesh: &m, x: &big }, Surface { mesh: &m, x: &small }, 1.0)?;
-        let got = got.ok_or_else(|| crate::error::Error::Geometry("no gap".into()))?;
+        let got = membrane_gap(Surface { mesh: &m, x: &big }, Surface { mesh: &m, x: &small }, 1.0)
+            .ok_or_else(|| crate::error::Error::Geometry("no gap".into()))?;
         assert!((got + 0.8).abs() < 0.01, "{got}");
         Ok(())
     }

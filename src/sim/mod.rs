@@ -679,7 +679,7 @@ impl Simulation {
     /// Each pair of capsules released one after the other (ids i and i + 1, both in the
     /// domain): the interspacing `d = |xc_i − xc_j|/2 − 1` from the scalars' centroids and the
     /// membrane gap from the meshes (pairs in parallel).
-    pub fn pair_scalars(&self, scalars: &[CapsuleScalars]) -> Result<Vec<PairScalars>> {
+    pub fn pair_scalars(&self, scalars: &[CapsuleScalars]) -> Vec<PairScalars> {
         let surface = |id: usize| self.capsules.iter().find(|c| c.id == id).map(|c| Surface { mesh: &c.mesh, x: &c.x });
         let mut pairs = Vec::new();
         for a in scalars {
@@ -691,11 +691,8 @@ impl Simulation {
         pairs
             .into_par_iter()
             .map(|(i, d, s)| {
-                let gap = match s {
-                    Some((sa, sb)) => membrane_gap(sa, sb, diagnostics::MEMBRANE_GAP_REACH)?,
-                    None => None,
-                };
-                Ok(PairScalars { i, d, gap })
+                let gap = s.and_then(|(sa, sb)| membrane_gap(sa, sb, diagnostics::MEMBRANE_GAP_REACH));
+                PairScalars { i, d, gap }
             })
             .collect()
     }
@@ -933,7 +930,7 @@ impl Simulation {
             return Ok(());
         }
         let s = self.capsule_scalars()?;
-        let pairs = self.pair_scalars(&s)?;
+        let pairs = self.pair_scalars(&s);
         let near: usize = self.capsules.iter().map(|c| c.near_wall).sum();
         let (el, be) = self.dt_membrane;
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
