@@ -27,14 +27,17 @@ def series(binary, log):
 
 def main():
     binary, summary, run, ref = sys.argv[1:5]
-    rows = {r["run"]: r for r in csv.DictReader(open(summary))}
+    with open(summary) as f:
+        rows = {r["run"]: r for r in csv.DictReader(f)}
     t, v = series(binary, run)
     tr, vr = series(binary, ref)
     t0, t0r = float(rows[run]["t0"]), float(rows[ref]["t0"])
     for label, ve, ver in (("V", 1.0, 1.0),
                            ("V/Veq", float(rows[run]["v_eq"]), float(rows[ref]["v_eq"]))):
-        m = (t >= t0 - 5) & (t <= t0 + 10) & (t + t0r - t0 <= tr[-1])
-        y = np.interp(t[m] + t0r - t0, tr, vr) / ver
+        # as report's value_at: only where the reference log has the shifted time (no clamping)
+        ts = t + t0r - t0
+        m = (t >= t0 - 5) & (t <= t0 + 10) & (ts >= tr[0]) & (ts <= tr[-1])
+        y = np.interp(ts[m], tr, vr) / ver
         d = np.abs(v[m] / ve - y) / y
         print(f"{label}: max {100 * d.max():.2f} %, mean {100 * d.mean():.2f} % over "
               f"[t0 - 5, t0 {t[m][-1] - t0:+.2f}] ({m.sum()} samples)")
