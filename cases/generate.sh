@@ -22,7 +22,8 @@ write() { # name description re ca count spacing dc t_end [cpd] [prerelax] [leve
     echo "# Capsule parameters (REFERENCES.md \"Conventions\"): Ca on the shear modulus Gs,"
     echo "# Eb/(Gs a²) = 0.015 (the study's 0.005 relative to Es = 3Gs), κ0 = −2.09/a, neo-Hookean,"
     echo "# elastic forces weighted by the current triangle area as in the study's code"
-    echo "# (force_area = \"current\"; --force-area reference gives the consistent model)."
+    echo "# (force_area = \"current\"; --force-area reference gives the consistent model), and its"
+    echo "# one-ring paraboloid curvature fit (bending_stencil = \"one-ring\"; README \"Two membrane models\")."
     echo "name = \"$name\""
     echo "description = \"$desc\""
     echo
@@ -53,6 +54,7 @@ write() { # name description re ca count spacing dc t_end [cpd] [prerelax] [leve
     echo "bending = 0.015       # Eb/(Gs a²)"
     echo "kappa0 = -2.09        # 1/a"
     echo "mesh_level = $level        # $((10 * 4 ** level + 2)) nodes"
+    echo "bending_stencil = \"one-ring\"  # the study's curvature fit: paraboloid on the one-ring (its curvature-ft.h)"
     echo
     echo "[release]"
     echo "distance = $dc.0        # Dc (a) from the corner entrance y = −W/2"

@@ -349,7 +349,7 @@ pub fn main() -> i32 {
 }
 
 fn load(path: &Path, over: &Overrides) -> Result<Case> {
-    Ok(over.apply(Case::load(path)?)?)
+    Ok(over.load(path)?)
 }
 
 fn dispatch(cli: Cli) -> Result<()> {
@@ -370,13 +370,15 @@ fn dispatch(cli: Cli) -> Result<()> {
                 let he = edge.max(r.h);
                 let [ce, cb] = c.numerics.membrane_cfl;
                 out!(
-                    "  capsule               Ca = {} (on Gs), {:?}, forces weighted by the {} area{}, Eb/(Gs a²) = {}, κ0 = {} /a, mesh level {} ({nodes} nodes, shortest edge {edge:.3} a = {:.2} h)",
+                    "  capsule               Ca = {} (on Gs), {:?}, forces weighted by the {} area{}, Eb/(Gs a²) = {}, κ0 = {} /a ({} operator, {} curvature fit), mesh level {} ({nodes} nodes, shortest edge {edge:.3} a = {:.2} h)",
                     cap.ca,
                     cap.law,
                     cap.force_area.name(),
                     if cap.force_area == capsule_view::membrane::ForceArea::Current { " (the study's code)" } else { " (consistent)" },
                     cap.bending,
                     cap.kappa0,
+                    cap.bending_operator.name(),
+                    cap.bending_stencil.name(),
                     cap.mesh_level,
                     edge / r.h
                 );
@@ -979,7 +981,16 @@ fn run_metadata(case: &Case, n_across: usize) -> BTreeMap<String, String> {
         metadata.insert("bending".into(), c.bending.to_string());
         metadata.insert("kappa0".into(), c.kappa0.to_string());
         metadata.insert("force_area".into(), c.force_area.name().into());
+        metadata.insert("bending_stencil".into(), c.bending_stencil.name().into());
+        metadata.insert("bending_operator".into(), c.bending_operator.name().into());
+        let n = &case.numerics;
+        metadata.insert("mesh_mobility".into(), n.mesh_mobility.to_string());
+        metadata.insert("volume_correction".into(), n.volume_correction.to_string());
     }
+    let n = &case.numerics;
+    metadata.insert("cfl".into(), n.cfl.to_string());
+    metadata.insert("dt_max".into(), n.dt_max.to_string());
+    metadata.insert("spectral_cfl".into(), n.spectral_cfl.to_string());
     let g = &case.geometry;
     for (k, v) in [
         ("inlet_length", g.inlet_length),

@@ -81,10 +81,20 @@ pub struct Overrides {
     /// Override output.mesh_interval (a/U0 between membrane mesh frames; 0 = none).
     #[arg(long)]
     pub mesh_interval: Option<f64>,
+    /// Set any case field, KEY=VALUE with a dotted key (repeatable), before the other
+    /// overrides: e.g. `--set numerics.mesh_mobility=0.1 --set capsule.bending_stencil=one-ring`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 impl Overrides {
-    /// The case with these overrides applied (each revalidates it).
+    /// The case file at `path` with these overrides: first the `--set` keys, then the rest.
+    pub fn load(&self, path: &Path) -> Result<Case> {
+        self.apply(Case::load_with(path, &self.set)?)
+    }
+
+    /// The case with these overrides applied (each revalidates it); `--set` needs the file,
+    /// see [`Overrides::load`].
     pub fn apply(&self, case: Case) -> Result<Case> {
         let mut case = case
             .with_cells_per_diameter(self.cells_per_diameter)?
@@ -121,6 +131,9 @@ impl Overrides {
         opt(&mut a, "--scalars-every", self.scalars_every.map(|v| v.to_string()));
         opt(&mut a, "--slice-interval", self.slice_interval.map(|v| v.to_string()));
         opt(&mut a, "--mesh-interval", self.mesh_interval.map(|v| v.to_string()));
+        for s in &self.set {
+            a.extend(["--set".to_string(), s.clone()]);
+        }
         a
     }
 }
@@ -129,7 +142,7 @@ impl Overrides {
 pub fn plan(cases: &[PathBuf], out: &Path, over: &Overrides) -> Result<Vec<Job>> {
     let mut jobs: Vec<Job> = Vec::new();
     for p in cases {
-        let case = over.apply(Case::load(p)?)?;
+        let case = over.load(p)?;
         if let Some(other) = jobs.iter().find(|j| j.case.name == case.name) {
             return Err(Error::case(
                 "name",

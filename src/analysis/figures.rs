@@ -2,7 +2,8 @@
 //!
 //! * single capsules, when the runs span more than one (Re, Ca): V/Veq, the reduced area A and
 //!   σ2 max and mean against t − t0 at each Re, one curve per Ca (`velocity_re<Re>`,
-//!   `area_re<Re>`, `sigma2_max_re<Re>`, `sigma2_mean_re<Re>`); V/Veq and A at each Ca, one
+//!   `area_re<Re>`, `sigma2_max_re<Re>`, `sigma2_mean_re<Re>` area-weighted and
+//!   `sigma2_mean_tri_re<Re>` over triangles, for logs that have that series); V/Veq and A at each Ca, one
 //!   curve per Re (`velocity_ca<Ca>`, `area_ca<Ca>`);
 //! * Amax, Vmin/Veq and Vmax/Veq against Re for each Ca (`amax_re`, `vmin_re`, `vmax_re`) and
 //!   Amax against Ca for each Re (`amax_ca`); the Re axis turns logarithmic once the runs span
@@ -62,7 +63,7 @@ pub(crate) struct TimeFigure {
 
 /// The passage figures of the report and of the study's set: speed, reduced area, σ2 max and
 /// mean (the study's fixed-Ca figures use the first two).
-pub(crate) const TIME_FIGURES: [TimeFigure; 4] = [
+pub(crate) const TIME_FIGURES: [TimeFigure; 5] = [
     TimeFigure {
         stem: "velocity",
         series: "speed",
@@ -90,6 +91,14 @@ pub(crate) const TIME_FIGURES: [TimeFigure; 4] = [
         by_v_ref: false,
         title: "Largest principal tension, area-weighted mean",
         y_label: "σ2 mean (Gs)",
+    },
+    // the study's code stores tensions per triangle: its average may be this one
+    TimeFigure {
+        stem: "sigma2_mean_tri",
+        series: "sigma2_mean_tri",
+        by_v_ref: false,
+        title: "Largest principal tension, plain mean over triangles",
+        y_label: "σ2 mean over triangles (Gs)",
     },
 ];
 

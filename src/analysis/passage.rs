@@ -15,7 +15,9 @@
 //!   `[t0 − 5, t0]`.
 //! * **Vmax** — the overshoot: the largest speed in `[t0, t0 + 10]`, and its time.
 //! * **Amax** — the largest reduced area from `t0 − 5` to the end of the series, and its time.
-//! * **σ2 max / mean peaks** — the largest values of the two σ2 series over the same window.
+//! * **σ2 max / mean peaks** — the largest values of the σ2 series over the same window: the
+//!   maximum over triangles, the area-weighted mean (`sigma2_mean`) and the plain mean over
+//!   triangles (`sigma2_mean_tri`; NaN for logs written before that series).
 //!
 //! Velocities are divided by a reference `Veq`: the capsule's own by default, or that of a
 //! single capsule at the same Re and Ca when one is supplied ([`Normalisation`]).
@@ -60,6 +62,8 @@ pub struct Passage {
     pub t_amax: f64,
     pub sigma2_max_peak: f64,
     pub sigma2_mean_peak: f64,
+    /// Peak of the plain mean over triangles (NaN when the log has no `sigma2_mean_tri`).
+    pub sigma2_mean_tri_peak: f64,
     /// The Veq the ratios use, and which one it is.
     pub v_ref: Option<f64>,
     pub normalisation: Normalisation,
@@ -167,6 +171,7 @@ pub fn passage(log: &Log, id: usize, v_ref: Option<f64>) -> Result<Passage> {
     let (a_max, t_amax) = max_in(area, t_eq, end).unwrap_or((f64::NAN, t0));
     let s2_peak = max_in(s2max, t_eq, end).map_or(f64::NAN, |x| x.0);
     let s2_mean_peak = max_in(s2mean, t_eq, end).map_or(f64::NAN, |x| x.0);
+    let s2_mean_tri_peak = get("sigma2_mean_tri").ok().and_then(|s| max_in(s, t_eq, end)).map_or(f64::NAN, |x| x.0);
     let wall = log
         .get(&format!("capsule/{id}/wall_distance"))
         .map(|s| s.v.iter().copied().fold(f64::INFINITY, f64::min))
@@ -190,6 +195,7 @@ pub fn passage(log: &Log, id: usize, v_ref: Option<f64>) -> Result<Passage> {
         t_amax: t_amax - t0,
         sigma2_max_peak: s2_peak,
         sigma2_mean_peak: s2_mean_peak,
+        sigma2_mean_tri_peak: s2_mean_tri_peak,
         v_ref,
         normalisation,
         v_min_ratio: ratio(v_min),
@@ -222,6 +228,7 @@ mod tests {
         ins(&mut log, "sigma2_max", series(&t, |x| 0.5 + 0.3 * g(x, 10.5, 1.0)));
         ins(&mut log, "sigma2_mean", series(&t, |x| 0.2 + 0.1 * g(x, 10.5, 1.0)));
         ins(&mut log, "wall_distance", series(&t, |x| 4.0 - g(x, 10.0, 1.0)));
+        ins(&mut log, "sigma2_mean_tri", series(&t, |x| 0.25 + 0.12 * g(x, 10.4, 1.0)));
         // y rises to the corner at t = 10, then x grows
         ins(&mut log, "centroid_y", series(&t, |x| (1.5 * (x - 10.0)).min(0.0)));
         ins(&mut log, "centroid_x", series(&t, |x| (1.5 * (x - 10.0)).max(0.0)));
@@ -236,6 +243,12 @@ mod tests {
         assert!((p.t_amax - 0.8).abs() < 0.051 && (p.a_max - 1.10).abs() < 1e-3);
         assert!((p.sigma2_max_peak - 0.8).abs() < 1e-3 && (p.sigma2_mean_peak - 0.3).abs() < 1e-3);
         assert!((p.wall_distance_min - 3.0).abs() < 1e-3);
+        assert!((p.sigma2_mean_tri_peak - 0.37).abs() < 1e-3, "{}", p.sigma2_mean_tri_peak);
+        // a log written before the series: NaN, the other metrics unchanged
+        let mut old = log.clone();
+        old.series.remove("capsule/0/sigma2_mean_tri");
+        let p_old = passage(&old, 0, None).unwrap();
+        assert!(p_old.sigma2_mean_tri_peak.is_nan() && p_old.sigma2_mean_peak == p.sigma2_mean_peak);
         assert_eq!(p.normalisation, Normalisation::Own);
         let q = passage(&log, 0, Some(1.6)).unwrap();
         assert_eq!(q.normalisation, Normalisation::Single);

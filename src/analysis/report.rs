@@ -75,7 +75,7 @@ pub fn summarize(runs: &[(PathBuf, Log)]) -> (Vec<Row>, Vec<String>) {
 }
 
 /// CSV columns, in order (the JSON has the same fields).
-pub const CSV_COLUMNS: [&str; 27] = [
+pub const CSV_COLUMNS: [&str; 28] = [
     "run",
     "case",
     "re",
@@ -97,6 +97,7 @@ pub const CSV_COLUMNS: [&str; 27] = [
     "t_amax",
     "sigma2_max_peak",
     "sigma2_mean_peak",
+    "sigma2_mean_tri_peak",
     "v_ref",
     "normalisation",
     "v_min_ratio",
@@ -135,6 +136,7 @@ fn csv_line(r: &Row) -> String {
         f(p.t_amax),
         f(p.sigma2_max_peak),
         f(p.sigma2_mean_peak),
+        f(p.sigma2_mean_tri_peak),
         o(p.v_ref),
         norm.to_string(),
         o(p.v_min_ratio),

@@ -104,6 +104,16 @@ pub enum BendingOperator {
     Energy,
 }
 
+impl BendingOperator {
+    /// Its name in a case file.
+    pub fn name(self) -> &'static str {
+        match self {
+            BendingOperator::Fitted => "fitted",
+            BendingOperator::Energy => "energy",
+        }
+    }
+}
+
 /// Which part of the membrane force [`Capsule::forces_at`] evaluates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ForcePart {
@@ -560,7 +570,7 @@ impl Capsule {
     pub fn scalars(&self) -> Result<CapsuleScalars> {
         let (cen, vol, m) = self.moments();
         let area = geometry::area(&self.mesh, &self.x)?;
-        let (s_mean, s_max) = geometry::sigma2_stats(&self.triangles);
+        let sigma2 = geometry::sigma2_stats(&self.triangles);
         let n = self.x.len() as f64;
         let vel: Vector3<f64> = self.vel.iter().sum::<Vector3<f64>>() / n;
         let mut ev: Vec<f64> = m.symmetric_eigenvalues().iter().map(|&l| (5.0 * l.max(0.0) / vol).sqrt()).collect();
@@ -577,8 +587,9 @@ impl Capsule {
             reduced_area: area / (4.0 * std::f64::consts::PI),
             volume: vol,
             volume_drift: (vol - self.volume0) / self.volume0,
-            sigma2_max: s_max,
-            sigma2_mean: s_mean,
+            sigma2_max: sigma2.max,
+            sigma2_mean: sigma2.area_mean,
+            sigma2_mean_tri: sigma2.triangle_mean,
             taylor_d: if l + b > 0.0 { (l - b) / (l + b) } else { 0.0 },
             axes: [ev[0], ev[1], ev[2]],
             near_wall: self.near_wall,

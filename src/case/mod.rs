@@ -546,6 +546,28 @@ impl Case {
         Case::parse(&text, &path.display().to_string())
     }
 
+    /// Read a case file, set the dotted keys of `sets` (`"numerics.mesh_mobility=0.1"`,
+    /// `"capsule.bending_stencil=one-ring"`) in its TOML table, then validate. A value is read
+    /// as a TOML value (number, boolean, array, quoted string) and, failing that, as a bare
+    /// string. An unknown key is the same error as in the file itself.
+    pub fn load_with(path: impl AsRef<Path>, sets: &[String]) -> Result<Case> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        if sets.is_empty() {
+            return Case::parse(&text, &path.display().to_string());
+        }
+        let origin = format!("{} (with --set {})", path.display(), sets.join(", --set "));
+        let parse_err = |message: String| Error::Parse { path: origin.clone(), message };
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
+        for set in sets {
+            let (key, value) = parse_set(set)?;
+            set_dotted(&mut table, &key, value)?;
+        }
+        let case: Case = toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
+        case.validate()?;
+        Ok(case)
+    }
+
     /// Parse and validate case text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Case> {
         let case: Case =
@@ -878,6 +900,38 @@ impl Case {
         }
         Ok(self)
     }
+}
+
+/// `KEY=VALUE` of `--set` → the dotted key and its TOML value (a bare word is a string).
+fn parse_set(set: &str) -> Result<(String, toml::Value)> {
+    let (key, raw) = set
+        .split_once('=')
+        .ok_or_else(|| Error::case("--set", set, "KEY=VALUE with a dotted key, e.g. numerics.mesh_mobility=0.1"))?;
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
+        return Err(Error::case("--set", set, "a dotted key such as numerics.cfl or capsule.bending_stencil"));
+    }
+    let raw = raw.trim();
+    let value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.to_string())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    Ok((key.to_string(), value))
+}
+
+/// Set `key` (dotted: `section.field`) in `table`, creating the sections on the way.
+fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<()> {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().unwrap_or(key);
+    let mut t = table;
+    for (k, part) in parts.iter().enumerate() {
+        let entry = t.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry
+            .as_table_mut()
+            .ok_or_else(|| Error::case("--set", key, format!("{} is a value, not a section", parts[..=k].join("."))))?;
+    }
+    t.insert(last.to_string(), value);
+    Ok(())
 }
 
 fn range(field: &str, v: f64, lo: f64, lo_incl: bool, hi: f64, allowed: &str) -> Result<()> {

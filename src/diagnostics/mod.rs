@@ -19,7 +19,10 @@ pub struct CapsuleScalars {
     /// (V − V0)/V0.
     pub volume_drift: f64,
     pub sigma2_max: f64,
+    /// Area-weighted mean of σ2 over the triangles (the surface mean).
     pub sigma2_mean: f64,
+    /// Plain mean of σ2 over the triangles (each triangle counts once).
+    pub sigma2_mean_tri: f64,
     /// Taylor deformation in the y–z (shear) plane.
     pub taylor_d: f64,
     /// Semi-axes of the equivalent ellipsoid, descending.

@@ -83,6 +83,16 @@ pub enum Stencil {
     TwoRing,
 }
 
+impl Stencil {
+    /// Its name in a case file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stencil::OneRing => "one-ring",
+            Stencil::TwoRing => "two-ring",
+        }
+    }
+}
+
 fn geometry_error(message: impl Into<String>) -> Error {
     Error::Geometry(message.into())
 }

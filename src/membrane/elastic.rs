@@ -537,7 +537,7 @@ mod tests {
             let exact = 2.0 * (1.0 - l.powi(-6)) / l;
             println!("inflation λ = {l}: Δp a/Gs = {p:.6}, exact {exact:.6}, ratio {:.6}", p / exact);
             assert!((p / exact - 1.0).abs() < 0.01);
-            let (mean, max) = geometry::sigma2_stats(&st);
+            let geometry::Sigma2Stats { area_mean: mean, max, .. } = geometry::sigma2_stats(&st);
             assert!((mean / (1.0 - l.powi(-6)) - 1.0).abs() < 1e-9 && (max / mean - 1.0).abs() < 1e-9);
         }
     }
@@ -618,7 +618,7 @@ mod tests {
                 // measured 2e-6 at level 4 for both weightings
                 assert!((p / exact - 1.0).abs() < 1e-5, "{p} vs {exact}");
                 // the reported tensions stay the law's Cauchy tensions, 1 − λ⁻⁶
-                let (mean, max) = geometry::sigma2_stats(&st);
+                let geometry::Sigma2Stats { area_mean: mean, max, .. } = geometry::sigma2_stats(&st);
                 assert!((mean / (1.0 - l.powi(-6)) - 1.0).abs() < 1e-9 && (max / mean - 1.0).abs() < 1e-9);
             }
         }

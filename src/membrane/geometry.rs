@@ -113,11 +113,25 @@ pub fn node_areas(mesh: &Mesh, x: &[Vector3<f64>], out: &mut [f64]) -> Result<()
 }
 
 /// (area-weighted mean, maximum) of σ2 over the triangles, weighted by the current areas.
-pub fn sigma2_stats(states: &[TriangleState]) -> (f64, f64) {
+pub fn sigma2_stats(states: &[TriangleState]) -> Sigma2Stats {
     let w: f64 = states.iter().map(|s| s.area).sum();
-    let mean = if w > 0.0 { states.iter().map(|s| s.area * s.sigma2).sum::<f64>() / w } else { 0.0 };
+    let area_mean = if w > 0.0 { states.iter().map(|s| s.area * s.sigma2).sum::<f64>() / w } else { 0.0 };
+    let n = states.len() as f64;
+    let triangle_mean = if n > 0.0 { states.iter().map(|s| s.sigma2).sum::<f64>() / n } else { 0.0 };
     let max = states.iter().map(|s| s.sigma2).fold(f64::NEG_INFINITY, f64::max);
-    (mean, max)
+    Sigma2Stats { area_mean, triangle_mean, max }
+}
+
+/// The larger principal tension σ2 over the membrane's triangles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sigma2Stats {
+    /// Σ σ2_t A_t / Σ A_t: the mean over the membrane's surface.
+    pub area_mean: f64,
+    /// Σ σ2_t / N_t: the plain mean over triangles (the study's code stores tensions per
+    /// triangle only; on a stretched mesh the two means differ by the correlation of σ2 with
+    /// the triangle area).
+    pub triangle_mean: f64,
+    pub max: f64,
 }
 
 /// Edge-length statistics.
@@ -258,7 +272,7 @@ mod tests {
     #[test]
     fn sigma2_statistics() {
         let s = |sigma2, area| TriangleState { sigma2, area, ..Default::default() };
-        let (mean, max) = sigma2_stats(&[s(1.0, 1.0), s(3.0, 3.0)]);
-        assert!((mean - 2.5).abs() < 1e-15 && max == 3.0);
+        let st = sigma2_stats(&[s(1.0, 1.0), s(3.0, 3.0)]);
+        assert!((st.area_mean - 2.5).abs() < 1e-15 && (st.triangle_mean - 2.0).abs() < 1e-15 && st.max == 3.0);
     }
 }

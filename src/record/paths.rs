@@ -82,7 +82,7 @@ pub const MEMBRANE_SOLVER_SERIES: [(&str, &str, &str); 5] = [
 ];
 
 /// Per-capsule series `capsule/<id>/<suffix>`: (suffix, unit, meaning).
-pub const CAPSULE_SERIES: [(&str, &str, &str); 19] = [
+pub const CAPSULE_SERIES: [(&str, &str, &str); 20] = [
     ("centroid_x", "a", "volume centroid x"),
     ("centroid_y", "a", "volume centroid y"),
     ("centroid_z", "a", "volume centroid z"),
@@ -96,6 +96,7 @@ pub const CAPSULE_SERIES: [(&str, &str, &str); 19] = [
     ("volume_drift", "1", "(V - V0)/V0, uncorrected"),
     ("sigma2_max", "Gs", "largest principal tension, max over triangles"),
     ("sigma2_mean", "Gs", "largest principal tension, area-weighted mean"),
+    ("sigma2_mean_tri", "Gs", "largest principal tension, plain mean over triangles"),
     ("taylor_d", "1", "Taylor deformation (L - B)/(L + B) in the y-z (shear) plane"),
     ("axis_long", "a", "longest semi-axis of the equivalent ellipsoid"),
     ("near_wall", "1", "nodes whose kernel crosses a wall"),
@@ -137,7 +138,7 @@ pub fn capsule_series(id: usize, suffix: &str) -> String {
 }
 
 /// The values of [`CAPSULE_SERIES`], in the same order.
-pub fn capsule_values(s: &crate::diagnostics::CapsuleScalars) -> [f64; 19] {
+pub fn capsule_values(s: &crate::diagnostics::CapsuleScalars) -> [f64; 20] {
     [
         s.centroid[0],
         s.centroid[1],
@@ -152,6 +153,7 @@ pub fn capsule_values(s: &crate::diagnostics::CapsuleScalars) -> [f64; 19] {
         s.volume_drift,
         s.sigma2_max,
         s.sigma2_mean,
+        s.sigma2_mean_tri,
         s.taylor_d,
         s.axes[0],
         s.near_wall as f64,

@@ -761,8 +761,16 @@ impl RerunSink {
 }
 
 /// The capsule series [`crate::analysis::passage::passage`] reads.
-const PASSAGE_INPUTS: [&str; 7] =
-    ["speed", "reduced_area", "centroid_x", "centroid_y", "sigma2_max", "sigma2_mean", "wall_distance"];
+const PASSAGE_INPUTS: [&str; 8] = [
+    "speed",
+    "reduced_area",
+    "centroid_x",
+    "centroid_y",
+    "sigma2_max",
+    "sigma2_mean",
+    "sigma2_mean_tri",
+    "wall_distance",
+];
 
 /// Static styling of a capsule's passage markers (points, not lines).
 pub fn style_markers(rec: &RecordingStream, id: usize) -> Result<()> {

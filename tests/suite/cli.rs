@@ -195,6 +195,46 @@ fn invalid_cases_name_the_field() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/case.toml"));
 }
 
+/// `--set KEY=VALUE` reaches any case field, the later one wins, the run's MCAP metadata says
+/// which numerics it ran with, and a bad key or value is named with exit code 2.
+#[test]
+fn set_overrides_any_field_and_the_log_records_it() {
+    let case = "cases/smoke_capsule.toml";
+    let sets = ["--set", "numerics.mesh_mobility=0.5", "--set", "numerics.mesh_mobility=0.07"];
+    let out =
+        bin().arg("check").arg(case).args(sets).args(["--set", "capsule.bending_stencil=one-ring"]).output().unwrap();
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(s.contains("β = 0.07") && s.contains("one-ring curvature fit"), "{s}");
+    let (rrd, mcap) = (tmp("set.rrd"), tmp("set.mcap"));
+    let out = bin()
+        .args(["run", case, "--plain", "--t-end", "0.2", "--save"])
+        .arg(&rrd)
+        .arg("--mcap")
+        .arg(&mcap)
+        .args(sets)
+        .args(["--set", "capsule.bending_stencil=one-ring", "--set", "numerics.volume_correction=true"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m = replay::read(&mcap).unwrap().metadata;
+    assert_eq!(m.get("mesh_mobility").map(String::as_str), Some("0.07"));
+    assert_eq!(m.get("bending_stencil").map(String::as_str), Some("one-ring"));
+    assert_eq!(m.get("volume_correction").map(String::as_str), Some("true"));
+    for (set, named) in [
+        ("numerics.bogus=1", "bogus"),
+        ("numerics.cfl=7", "numerics.cfl"),
+        ("numerics.cfl", "KEY=VALUE"),
+        ("capsule.bending_stencil=three-ring", "three-ring"),
+        ("physics.re.x=1", "physics.re is a value"),
+    ] {
+        let out = bin().args(["check", case, "--set", set]).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{set}: {err}");
+        assert!(err.contains(named), "{set}: error does not name {named}: {err}");
+    }
+}
+
 #[test]
 fn unreachable_live_viewer_warns_and_the_run_goes_on() {
     // --connect to a port where nothing listens: warning at the end, MCAP complete, exit 0

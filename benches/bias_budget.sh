@@ -1,0 +1,99 @@
+#!/usr/bin/env bash
+# Issue 40, item 2: the bias budget in the periodic duct. One numerical choice at a time, around
+# the study's numerics at 32/L4 (half grid, forces × J, one-ring curvature fit, per-step volume
+# correction, β = 0.3, the CFL step), for capsule/0 of cases/duct_capsule_ca{CA}_re{RE}.toml.
+#
+#   benches/bias_budget.sh GROUP...        # groups below, run in the order given
+#
+# Each run is `capsule-view run` with `--set` overrides, one thread (RAYON_NUM_THREADS=1 unless
+# set), into recordings/bias/<tag>.{mcap,rrd,log} (OUT=DIR elsewhere); a run whose .mcap and
+# .done exist is skipped, so the script resumes after an interruption. A run that stops on a
+# numerical limit (a fold) is an outcome: its .done says so. Tables: benches/bias_table.py.
+#
+# Groups:
+#   beta     β ∈ {0, 0.03, 0.1, 0.3, 1} at Ca {0.35, 0.25} × Re {50, 1}, to t = 30
+#   volume   the volume correction off (β = 0.3), the same four points, to t = 30
+#   dt       CFL/4 (cfl and spectral_cfl ÷ 4) at Ca 0.35, Re {50, 1}, to t = 30
+#   dtstudy  the study's Δt = 5e-4 at Ca 0.35, Re 50, β = 0 and 0.3, to t = 8 (the plain mesh holds)
+#   grid     48 and 64 cells per diameter at level 4, Ca 0.35, Re 50, β = 0.3, to t = 30
+#   mesh     level 5 at 64 cells per diameter (node spacing / Δ as at 32/L4), Ca 0.35, Re 50,
+#            β = 0.3 and 0, to t = 30
+#   tworing  the two-ring fit (the old study cases) at Ca 0.35, Re {50, 1}, β = 0.3, to t = 30
+set -uo pipefail
+cd "$(dirname "$0")/.."
+bin=${CAPSULE_VIEW:-target/release/capsule-view}
+out=${OUT:-recordings/bias}
+export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-1}
+mkdir -p "$out"
+
+# [CPD=N LEVEL=L] run TAG CA RE T_END [--set K=V | other overrides]...  (later --set wins)
+run() {
+  local tag=$1 ca=$2 re=$3 tend=$4 cpd=${CPD:-32} level=${LEVEL:-4}
+  shift 4
+  local log=$out/$tag
+  if [ -e "$log.mcap" ] && [ -e "$log.done" ]; then
+    return
+  fi
+  local start
+  start=$(date +%s)
+  "$bin" run "cases/duct_capsule_ca${ca}_re${re}.toml" --mirror-z --force-area current \
+    --cells-per-diameter "$cpd" --mesh-level "$level" \
+    --set numerics.volume_correction=true --set capsule.bending_stencil=one-ring \
+    --set numerics.mesh_mobility=0.3 \
+    --t-end "$tend" --mesh-interval 1 --slice-interval 0 --scalars-every 5 \
+    "$@" --save "$log.rrd" --mcap "$log.mcap" --force --plain > "$log.log" 2>&1
+  local rc=$?
+  local wall=$(( $(date +%s) - start ))
+  local why
+  why=$(grep -E 'unstable|stopped|error' "$log.log" | head -1)
+  echo "exit $rc, $wall s, threads $RAYON_NUM_THREADS, $(date -u +%FT%TZ); ${why:-t_end}" > "$log.done"
+  echo "$tag: exit $rc, $wall s; ${why:-t_end}"
+}
+
+for group in "$@"; do
+  case $group in
+    beta)
+      for point in "0.35 50" "0.35 1" "0.25 50" "0.25 1"; do
+        set -- $point
+        for b in 0.3 0 0.03 0.1 1; do
+          run "duct_ca$1_re$2_b$b" "$1" "$2" 30 --set "numerics.mesh_mobility=$b"
+        done
+      done
+      ;;
+    volume)
+      for point in "0.35 50" "0.35 1" "0.25 50" "0.25 1"; do
+        set -- $point
+        run "duct_ca$1_re$2_b0.3_novc" "$1" "$2" 30 --set numerics.volume_correction=false
+      done
+      ;;
+    dt)
+      for re in 50 1; do
+        run "duct_ca0.35_re${re}_b0.3_cfl4" 0.35 "$re" 30 --set numerics.cfl=0.1 --set numerics.spectral_cfl=0.125
+      done
+      ;;
+    dtstudy)
+      for b in 0.3 0; do
+        run "duct_ca0.35_re50_b${b}_dt5e-4" 0.35 50 8 --set "numerics.mesh_mobility=$b" --set numerics.dt_max=5e-4
+      done
+      ;;
+    grid)
+      for cpd in 48 64; do
+        CPD=$cpd run "duct_ca0.35_re50_b0.3_g${cpd}" 0.35 50 30
+      done
+      ;;
+    mesh)
+      for b in 0.3 0; do
+        CPD=64 LEVEL=5 run "duct_ca0.35_re50_b${b}_g64L5" 0.35 50 30 --set "numerics.mesh_mobility=$b"
+      done
+      ;;
+    tworing)
+      for re in 50 1; do
+        run "duct_ca0.35_re${re}_b0.3_tworing" 0.35 "$re" 30 --set capsule.bending_stencil=two-ring
+      done
+      ;;
+    *)
+      echo "unknown group $group (beta, volume, dt, dtstudy, grid, mesh, tworing)"
+      exit 2
+      ;;
+  esac
+done
