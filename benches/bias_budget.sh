@@ -7,7 +7,9 @@
 #
 # Each run is `capsule-view run` with `--set` overrides, one thread (RAYON_NUM_THREADS=1 unless
 # set), into recordings/bias/<tag>.{mcap,rrd,log} (OUT=DIR elsewhere); a run whose .mcap and
-# .done exist is skipped, so the script resumes after an interruption. A run that stops on a
+# .done exist is skipped, so the script resumes after an interruption, and a run that another
+# instance has under way (its .lock folder; delete a stale one) is skipped, so two instances may
+# run different groups side by side. A run that stops on a
 # numerical limit (a fold) is an outcome: its .done says so. Tables: benches/bias_table.py.
 #
 # Groups:
@@ -34,6 +36,11 @@ run() {
   if [ -e "$log.mcap" ] && [ -e "$log.done" ]; then
     return
   fi
+  # another instance of this script runs it (two groups side by side on two cores)
+  if ! mkdir "$log.lock" 2>/dev/null; then
+    echo "$tag: running elsewhere ($log.lock), skipped"
+    return
+  fi
   local start
   start=$(date +%s)
   "$bin" run "cases/duct_capsule_ca${ca}_re${re}.toml" --mirror-z --force-area current \
@@ -48,6 +55,7 @@ run() {
   why=$(grep -E 'unstable|stopped|error' "$log.log" | head -1)
   echo "exit $rc, $wall s, threads $RAYON_NUM_THREADS, $(date -u +%FT%TZ); ${why:-t_end}" > "$log.done"
   echo "$tag: exit $rc, $wall s; ${why:-t_end}"
+  rmdir "$log.lock"
 }
 
 for group in "$@"; do
