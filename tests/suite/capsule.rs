@@ -278,3 +278,71 @@ fn mesh_scale_mobility_holds_the_compressed_rear_at_the_study_resolution() {
     // the membrane does not bound Δt here: the CFL step (≈ 1.19e-2) is taken
     assert!(summary.steps < 1450, "{} steps: the membrane limit bound Δt", summary.steps);
 }
+
+/// Issue 40: the mesh-scale mobility's own effect on the answer stays within its budget (0.2 %
+/// on A, 0.1 % on V). The study's numerics at its resolution (32/L4, half grid, forces × J,
+/// one-ring fit, volume correction), Ca 0.35, Re 50 in the periodic duct:
+/// * while the plain mesh is healthy (t ≤ 4), β = 0.3 and the plain IB (β = 0) agree;
+/// * to t = 12, where the plain mesh creeps, β = 0.3 against β = 0.03, which holds the mesh too,
+///   extrapolated linearly to β → 0 (A and V are linear in β over 0.03–0.3: docs/results.md,
+///   "Bias budget").
+/// Measured (2026-12-23): at t = 2–4 β = 0.3 and the plain run agree to 0.03 % in A and V; at
+/// t = 12, A 1.15610 / 1.15498 and V 1.51958 / 1.51909 (β 0.3 / 0.03): effects +0.107 % on A
+/// and +0.035 % on V against the β → 0 limit. 2300 steps, ≈ 3 min on one core.
+#[test]
+fn mesh_scale_mobility_moves_the_answer_within_its_budget() {
+    let run = |beta: f64, t_end: f64| {
+        let text = duct_case(
+            0.35,
+            50.0,
+            t_end,
+            &format!("cells_per_diameter = 32\nvolume_correction = true\nmesh_mobility = {beta}"),
+        )
+        .replace("cells_per_diameter = 16\n", "")
+        .replace("length = 8.0", "length = 8.0\nmirror_z = true")
+        .replace("mesh_level = 3", "mesh_level = 4\nforce_area = \"current\"\nbending_stencil = \"one-ring\"");
+        let (_, summary, rec) = common::run(&common::case(&text));
+        assert!(summary.sim_time >= t_end - 1e-9, "β = {beta} ended at {}", summary.sim_time);
+        rec.capsule_memory.unwrap()
+    };
+    type Samples = Vec<(u64, f64, Vec<capsule_view::diagnostics::CapsuleScalars>)>;
+    let at = |caps: &Samples, t: f64| caps.iter().find(|(_, ts, _)| *ts >= t - 1e-9).map(|(_, _, c)| c[0]).unwrap();
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    // the healthy window: β against none at all
+    let (plain, held) = (run(0.0, 4.0), run(0.3, 12.0));
+    for t in [2.0, 3.0, 4.0] {
+        let (p, h) = (at(&plain, t), at(&held, t));
+        println!(
+            "t = {t}: A {:.5} / {:.5}, V {:.5} / {:.5} (β 0.3 / 0)",
+            h.reduced_area, p.reduced_area, h.speed, p.speed
+        );
+        assert!(
+            rel(h.reduced_area, p.reduced_area) < 1e-3,
+            "t = {t}: A {} against the plain {}",
+            h.reduced_area,
+            p.reduced_area
+        );
+        assert!(rel(h.speed, p.speed) < 5e-4, "t = {t}: V {} against the plain {}", h.speed, p.speed);
+    }
+    // past it: the β → 0 limit from β = 0.03 and 0.3
+    let small = run(0.03, 12.0);
+    let (s5, s12) = (at(&small, 5.0), at(&small, 12.0));
+    assert!(s12.min_angle >= 0.8 * s5.min_angle, "β = 0.03 lost the mesh: {} → {}", s5.min_angle, s12.min_angle);
+    for t in [8.0, 12.0] {
+        let (h, s) = (at(&held, t), at(&small, t));
+        let limit = |x03: f64, x003: f64| x003 - 0.03 * (x03 - x003) / 0.27;
+        let (a0, v0) = (limit(h.reduced_area, s.reduced_area), limit(h.speed, s.speed));
+        let (ea, ev) = (rel(h.reduced_area, a0), rel(h.speed, v0));
+        println!(
+            "t = {t}: A {:.5} (β 0.3) / {:.5} (β 0.03) → {a0:.5}, effect {:.3} %; V {:.5} / {:.5} → {v0:.5}, effect {:.3} %",
+            h.reduced_area,
+            s.reduced_area,
+            100.0 * ea,
+            h.speed,
+            s.speed,
+            100.0 * ev
+        );
+        assert!(ea <= 2e-3, "t = {t}: β = 0.3 moves A by {:.3} % (budget 0.2 %)", 100.0 * ea);
+        assert!(ev <= 1e-3, "t = {t}: β = 0.3 moves V by {:.3} % (budget 0.1 %)", 100.0 * ev);
+    }
+}
