@@ -18,8 +18,10 @@
 #   dt       CFL/4 (cfl and spectral_cfl ÷ 4) at Ca 0.35, Re {50, 1}, to t = 30
 #   dtstudy  the study's Δt = 5e-4 at Ca 0.35, Re 50, β = 0 and 0.3, to t = 8 (the plain mesh holds)
 #   grid     48 and 64 cells per diameter at level 4, Ca 0.35, Re 50, β = 0.3, to t = 30
-#   mesh     level 5 at 64 cells per diameter (node spacing / Δ as at 32/L4), Ca 0.35, Re 50,
-#            β = 0.3 and 0, to t = 30
+#   mesh     level 5 at 48 cells per diameter (node spacing / Δ 0.9, against 1.2 at 32/L4), Ca 0.35,
+#            Re 50, β = 0.3 and 0, to t = 30 (the spectral limit takes Δt ≈ 2.2e-3 at level 5)
+#   mesh64   the same at 64 cells per diameter (node spacing / Δ as at 32/L4; ≈ 100 min a run here)
+#   long     β = 0.3 at Ca 0.35, Re {50, 1}, to t = 60 (the mesh held that long)
 #   tworing  the two-ring fit (the old study cases) at Ca 0.35, Re {50, 1}, β = 0.3, to t = 30
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -91,7 +93,17 @@ for group in "$@"; do
       ;;
     mesh)
       for b in 0.3 0; do
+        CPD=48 LEVEL=5 run "duct_ca0.35_re50_b${b}_g48L5" 0.35 50 30 --set "numerics.mesh_mobility=$b"
+      done
+      ;;
+    mesh64)
+      for b in 0.3 0; do
         CPD=64 LEVEL=5 run "duct_ca0.35_re50_b${b}_g64L5" 0.35 50 30 --set "numerics.mesh_mobility=$b"
+      done
+      ;;
+    long)
+      for re in 50 1; do
+        run "duct_ca0.35_re${re}_b0.3_t60" 0.35 "$re" 60
       done
       ;;
     tworing)
@@ -100,7 +112,7 @@ for group in "$@"; do
       done
       ;;
     *)
-      echo "unknown group $group (beta, volume, dt, dtstudy, grid, mesh, tworing)"
+      echo "unknown group $group (beta, volume, dt, dtstudy, grid, mesh, mesh64, long, tworing)"
       exit 2
       ;;
   esac

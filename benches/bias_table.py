@@ -4,7 +4,9 @@
     benches/bias_table.py [DIR] [--out OUTDIR]
 
 reads every DIR/<tag>.mcap (default recordings/bias) through `capsule-view series` and writes
-OUTDIR/duct_budget.{md,csv} (default docs/results/bias): per run its outcome, A and V at
+OUTDIR/duct_budget.{md,csv} (default docs/results/bias) and OUTDIR/effects.md (each run against
+the β = 0.3 run of its (Ca, Re) point, in %) and OUTDIR/beta_scan.md (A_eq, V_eq and the smallest
+angle for every β at every point): per run its outcome, A and V at
 t = 4, 8, 12, 20, 30, the window means A_eq, V_eq over [T - 4, T] at the run's end T when it
 reached t_end, dA/dt over [T - 10, T], the smallest triangle angle at t = 5 and at the end, and
 the smallest over the run. Then the β scan against the plain mesh while it is healthy
@@ -63,6 +65,15 @@ def fit_line(xs, ys):
     return my - b * mx, b
 
 
+def stop_reason(reason, rc):
+    """`stopped: node speed (numerics.max_node_speed)` from the run's error line."""
+    m = re.search(r"capsule \d+: (.*)", reason)
+    what = m.group(1) if m else reason
+    limit = re.search(r"\((numerics\.[a-z_]+)\)", what)
+    short = re.sub(r"\s*\(numerics\.[a-z_]+\)", "", what)[:70]
+    return f"stopped: {short}" + (f" ({limit.group(1)})" if limit else "") if what else f"exit {rc}"
+
+
 def fmt(v, d=4):
     return "—" if v is None else f"{v:.{d}f}"
 
@@ -97,7 +108,7 @@ def main():
         eq = complete and T >= 20
         row = {
             "run": tag,
-            "outcome": "t_end" if complete else ("stopped: " + reason[:60] if reason else f"exit {rc}"),
+            "outcome": "t_end" if complete else stop_reason(reason, rc),
             "t_last": T,
             "wall_s": wall,
             **{f"A{t}": at(s, "reduced_area", t) for t in (4, 8, 12, 20, 30)},
@@ -129,6 +140,47 @@ def main():
     with open(os.path.join(out, "duct_budget.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines))
+
+    # each choice against the base run of its point (β = 0.3, everything else the study's numerics)
+    by_tag = {r["run"]: r for r in table}
+    elines = ["| run | against | ΔA(4) | ΔA(8) | ΔA_eq | ΔV(4) | ΔV(8) | ΔV_eq |", "|" + "---|" * 8]
+    pct = lambda a, b: "—" if a is None or b is None else f"{100 * (a / b - 1):+.2f} %"
+    for tag, r in by_tag.items():
+        m = re.match(r"(duct_ca[0-9.]+_re[0-9.]+)_b", tag)
+        base = by_tag.get(m.group(1) + "_b0.3") if m else None
+        if base is None or base is r:
+            continue
+        elines.append(
+            f"| {tag} | {base['run']} | {pct(r['A4'], base['A4'])} | {pct(r['A8'], base['A8'])} | "
+            f"{pct(r['A_eq'], base['A_eq'])} | {pct(r['V4'], base['V4'])} | {pct(r['V8'], base['V8'])} | "
+            f"{pct(r['V_eq'], base['V_eq'])} |"
+        )
+    with open(os.path.join(out, "effects.md"), "w") as f:
+        f.write("\n".join(elines) + "\n")
+    print()
+    print("\n".join(elines))
+
+    # the β scan by point: A_eq / V_eq and the smallest angle, one row per β
+    points = ["duct_ca0.35_re50", "duct_ca0.35_re1", "duct_ca0.25_re50", "duct_ca0.25_re1"]
+    plines = ["| β | " + " | ".join(f"{p[5:].replace('_', ' ')}: A_eq / V_eq | angle t 5 → end" for p in points) + " |",
+              "|" + "---|" * (1 + 2 * len(points))]
+    for b in ["0", "0.03", "0.1", "0.3", "1"]:
+        cells = []
+        for p in points:
+            r = by_tag.get(f"{p}_b{b}")
+            if r is None:
+                cells += ["not run", ""]
+            elif r["A_eq"] is None:
+                cells += [f"{r['outcome']} at t = {r['t_last']:.2f}", f"{fmt(r['angle5'], 1)}° → {fmt(r['angle_end'], 1)}°"]
+            else:
+                lost = r["angle5"] and r["angle_end"] < 0.8 * r["angle5"]
+                cells += [f"{r['A_eq']:.4f} / {r['V_eq']:.4f}" + (" (mesh lost, no steady state)" if lost else ""),
+                          f"{fmt(r['angle5'], 1)}° → {fmt(r['angle_end'], 1)}°"]
+        plines.append(f"| {b} | " + " | ".join(cells) + " |")
+    with open(os.path.join(out, "beta_scan.md"), "w") as f:
+        f.write("\n".join(plines) + "\n")
+    print()
+    print("\n".join(plines))
 
     # the β → 0 limit while the plain mesh is healthy
     blines = ["| point | t | A(β=0) | A line → β=0 | A(0.03) | A(0.1) | A(0.3) | A(1) | slope dA/dβ | "
