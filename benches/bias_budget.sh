@@ -19,7 +19,7 @@
 #   dtstudy  the study's Δt = 5e-4 at Ca 0.35, Re 50, β = 0 and 0.3, to t = 8 (the plain mesh holds)
 #   grid     48 and 64 cells per diameter at level 4, Ca 0.35, Re 50, β = 0.3, to t = 30
 #   mesh     level 5 at 48 cells per diameter (node spacing / Δ 0.9, against 1.2 at 32/L4), Ca 0.35,
-#            Re 50, β = 0.3 and 0, to t = 30 (the spectral limit takes Δt ≈ 2.2e-3 at level 5)
+#            Re 50, β = 0.3 to t = 30 and β = 0 to t = 8 (the healthy window); Δt 4.4e-3 (spectral)
 #   mesh64   the same at 64 cells per diameter (node spacing / Δ as at 32/L4; ≈ 100 min a run here)
 #   long     β = 0.3 at Ca 0.35, Re {50, 1}, to t = 60 (the mesh held that long)
 #   tworing  the two-ring fit (the old study cases) at Ca 0.35, Re {50, 1}, β = 0.3, to t = 30
@@ -92,9 +92,9 @@ for group in "$@"; do
       done
       ;;
     mesh)
-      for b in 0.3 0; do
-        CPD=48 LEVEL=5 run "duct_ca0.35_re50_b${b}_g48L5" 0.35 50 30 --set "numerics.mesh_mobility=$b"
-      done
+      CPD=48 LEVEL=5 run duct_ca0.35_re50_b0.3_g48L5 0.35 50 30
+      # the plain mesh over its healthy window only (β's neutrality at this resolution)
+      CPD=48 LEVEL=5 run duct_ca0.35_re50_b0_g48L5_t8 0.35 50 8 --set numerics.mesh_mobility=0
       ;;
     mesh64)
       for b in 0.3 0; do
