@@ -284,8 +284,9 @@ fn mesh_scale_mobility_holds_the_compressed_rear_at_the_study_resolution() {
 /// one-ring fit, volume correction), Ca 0.35, Re 50 in the periodic duct:
 /// * while the plain mesh is healthy (t ≤ 4), β = 0.3 and the plain IB (β = 0) agree;
 /// * to t = 12, where the plain mesh creeps, β = 0.3 against β = 0.03, which holds the mesh too,
-///   extrapolated linearly to β → 0 (A and V are linear in β over 0.03–0.3: docs/results.md,
-///   "Bias budget").
+///   extrapolated linearly to β → 0; the line puts the whole 0.03–0.3 difference on β, an upper
+///   bound of its effect (over β = 0.1–1 A and V stay flat: docs/bias.md §1).
+///
 /// Measured (2026-12-23): at t = 2–4 β = 0.3 and the plain run agree to 0.03 % in A and V; at
 /// t = 12, A 1.15610 / 1.15498 and V 1.51958 / 1.51909 (β 0.3 / 0.03): effects +0.107 % on A
 /// and +0.035 % on V against the β → 0 limit. 2300 steps, ≈ 3 min on one core.
