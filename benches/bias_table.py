@@ -74,6 +74,14 @@ def stop_reason(reason, rc):
     return f"stopped: {short}" + (f" ({limit.group(1)})" if limit else "") if what else f"exit {rc}"
 
 
+def write_table(out, name, lines):
+    """Write a markdown table to OUTDIR/name and print it after a blank line."""
+    with open(os.path.join(out, name), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print()
+    print("\n".join(lines))
+
+
 def fmt(v, d=4):
     return "—" if v is None else f"{v:.{d}f}"
 
@@ -137,9 +145,7 @@ def main():
             f"{fmt(r['A12'])} | {fmt(r['A30'])} | {fmt(r['V4'])} | {fmt(r['V12'])} | {fmt(r['V30'])} | "
             f"{fmt(r['A_eq'])} | {fmt(r['V_eq'])} | {da} | {ang} |"
         )
-    with open(os.path.join(out, "duct_budget.md"), "w") as f:
-        f.write("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    write_table(out, "duct_budget.md", lines)
 
     # each choice against the base run of its point (β = 0.3, everything else the study's numerics)
     by_tag = {r["run"]: r for r in table}
@@ -155,10 +161,7 @@ def main():
             f"{pct(r['A_eq'], base['A_eq'])} | {pct(r['V4'], base['V4'])} | {pct(r['V8'], base['V8'])} | "
             f"{pct(r['V_eq'], base['V_eq'])} |"
         )
-    with open(os.path.join(out, "effects.md"), "w") as f:
-        f.write("\n".join(elines) + "\n")
-    print()
-    print("\n".join(elines))
+    write_table(out, "effects.md", elines)
 
     # the β scan by point: A_eq / V_eq and the smallest angle, one row per β
     points = ["duct_ca0.35_re50", "duct_ca0.35_re1", "duct_ca0.25_re50", "duct_ca0.25_re1"]
@@ -177,10 +180,7 @@ def main():
                 cells += [f"{r['A_eq']:.4f} / {r['V_eq']:.4f}" + (" (mesh lost, no steady state)" if lost else ""),
                           f"{fmt(r['angle5'], 1)}° → {fmt(r['angle_end'], 1)}°"]
         plines.append(f"| {b} | " + " | ".join(cells) + " |")
-    with open(os.path.join(out, "beta_scan.md"), "w") as f:
-        f.write("\n".join(plines) + "\n")
-    print()
-    print("\n".join(plines))
+    write_table(out, "beta_scan.md", plines)
 
     # the β → 0 limit while the plain mesh is healthy
     blines = ["| point | t | A(β=0) | A line → β=0 | A(0.03) | A(0.1) | A(0.3) | A(1) | slope dA/dβ | "
@@ -201,10 +201,7 @@ def main():
                 f"| {point} | {t} | {g(0.0, 0)} | {a0:.4f} | {g(0.03, 0)} | {g(0.1, 0)} | {g(0.3, 0)} | {g(1.0, 0)} | "
                 f"{sa:+.2e} | {g(0.0, 1)} | {v0:.4f} | {g(0.3, 1)} | {sv:+.2e} |"
             )
-    with open(os.path.join(out, "beta_limit.md"), "w") as f:
-        f.write("\n".join(blines) + "\n")
-    print()
-    print("\n".join(blines))
+    write_table(out, "beta_limit.md", blines)
 
 
 if __name__ == "__main__":

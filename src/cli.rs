@@ -983,9 +983,8 @@ fn run_metadata(case: &Case, n_across: usize) -> BTreeMap<String, String> {
         metadata.insert("force_area".into(), c.force_area.name().into());
         metadata.insert("bending_stencil".into(), c.bending_stencil.name().into());
         metadata.insert("bending_operator".into(), c.bending_operator.name().into());
-        let n = &case.numerics;
-        metadata.insert("mesh_mobility".into(), n.mesh_mobility.to_string());
-        metadata.insert("volume_correction".into(), n.volume_correction.to_string());
+        metadata.insert("mesh_mobility".into(), case.numerics.mesh_mobility.to_string());
+        metadata.insert("volume_correction".into(), case.numerics.volume_correction.to_string());
     }
     let n = &case.numerics;
     metadata.insert("cfl".into(), n.cfl.to_string());

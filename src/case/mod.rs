@@ -541,9 +541,7 @@ pub struct Resolved {
 impl Case {
     /// Read and validate a case file.
     pub fn load(path: impl AsRef<Path>) -> Result<Case> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Case::parse(&text, &path.display().to_string())
+        Case::load_with(path, &[])
     }
 
     /// Read a case file, set the dotted keys of `sets` (`"numerics.mesh_mobility=0.1"`,
