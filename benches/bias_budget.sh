@@ -23,6 +23,8 @@
 #   mesh64   the same at 64 cells per diameter (node spacing / Δ as at 32/L4; ≈ 100 min a run here)
 #   long     β = 0.3 at Ca 0.35, Re {50, 1}, to t = 60 (the mesh held that long)
 #   tworing  the two-ring fit (the old study cases) at Ca 0.35, Re {50, 1}, β = 0.3, to t = 30
+#   angle    the mesh's health with the unstretched smallest angle (a series newer than the runs
+#            above): β = 0.3 to t = 60 and β = 0 to t = 30 (or its stop), Ca 0.35, Re {50, 1}
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bin=${CAPSULE_VIEW:-target/release/capsule-view}
@@ -111,8 +113,14 @@ for group in "$@"; do
         run "duct_ca0.35_re${re}_b0.3_tworing" 0.35 "$re" 30 --set capsule.bending_stencil=two-ring
       done
       ;;
+    angle)
+      for re in 50 1; do
+        run "duct_ca0.35_re${re}_b0.3_t60_angle" 0.35 "$re" 60
+        run "duct_ca0.35_re${re}_b0_angle" 0.35 "$re" 30 --set numerics.mesh_mobility=0
+      done
+      ;;
     *)
-      echo "unknown group $group (beta, volume, dt, dtstudy, grid, mesh, mesh64, long, tworing)"
+      echo "unknown group $group (beta, volume, dt, dtstudy, grid, mesh, mesh64, long, tworing, angle)"
       exit 2
       ;;
   esac

@@ -594,6 +594,8 @@ impl Capsule {
             axes: [ev[0], ev[1], ev[2]],
             near_wall: self.near_wall,
             min_angle: geometry::min_angle(&self.mesh, &self.x)?.to_degrees(),
+            min_angle_unstretched: geometry::min_angle_unstretched(&self.mesh, &self.mesh.reference, &self.x)?
+                .to_degrees(),
             volume_correction: self.corrected,
             wall_distance: f64::INFINITY,
         })

@@ -31,6 +31,9 @@ pub struct CapsuleScalars {
     pub near_wall: usize,
     /// Smallest triangle angle (degrees): mesh quality.
     pub min_angle: f64,
+    /// Smallest triangle angle (degrees) with the neighbourhood's least-squares stretch removed:
+    /// the mesh's own distortion, which the material stretch does not close.
+    pub min_angle_unstretched: f64,
     /// Smallest node-to-wall distance in grid cells (filled by the simulation, which knows the
     /// walls; the kernel reaches 2 cells).
     pub wall_distance: f64,

@@ -14,8 +14,23 @@
 //! `o` is the mean of the nodes (it cancels exactly; it only reduces rounding). Also: the
 //! area-weighted mean and the maximum of σ2 over the triangles, edge-length statistics and the
 //! minimum interior angle (mesh quality).
+//!
+//! The smallest angle *with the smooth stretch removed* ([`min_angle_unstretched`]) tells the
+//! mesh's own distortion from the material's stretch, which also closes angles (a triangle
+//! stretched 2:1 along its height loses half its angle). For each triangle t, the stretch of its
+//! neighbourhood (every triangle that shares a node with t, ≈ 13) is the least-squares in-plane map
+//!
+//! ```text
+//! F_t = (Σ_e d_e D_eᵀ) (Σ_e D_e D_eᵀ)⁻¹      (2×2)
+//! ```
+//!
+//! over the edges e of the neighbourhood, with `D_e` the reference edge projected on t's
+//! reference plane and `d_e` the current edge projected on t's current plane. t's own current
+//! edges pulled back by `F_t⁻¹` give its shape without the stretch: the reference triangle
+//! exactly under any homogeneous stretch of a flat mesh (to O(h/R) on a curved one), but
+//! distorted where neighbouring triangles deform differently (a mesh-scale mode).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix2, Vector2, Vector3};
 
 use super::elastic::TriangleState;
 use super::mesh::Mesh;
@@ -173,6 +188,63 @@ pub fn min_angle(mesh: &Mesh, x: &[Vector3<f64>]) -> Result<f64> {
     Ok(m)
 }
 
+/// Smallest interior angle, in radians, of the triangles pulled back by the least-squares stretch
+/// of their neighbourhood (module docs): the mesh's own distortion without the material stretch.
+/// `reference` holds the stress-free node positions.
+pub fn min_angle_unstretched(mesh: &Mesh, reference: &[Vector3<f64>], x: &[Vector3<f64>]) -> Result<f64> {
+    check(mesh, x)?;
+    check(mesh, reference)?;
+    let tris = mesh.triangles();
+    let mut worst = std::f64::consts::PI;
+    for t in tris {
+        let (Some(rf), Some(cf)) = (TangentFrame::of(reference, t), TangentFrame::of(x, t)) else {
+            return Err(Error::Geometry("membrane geometry: degenerate triangle".into()));
+        };
+        // Σ d Dᵀ and Σ D Dᵀ over the edges of every triangle sharing a node with t
+        let (mut dd, mut mm) = (Matrix2::zeros(), Matrix2::zeros());
+        for &i in t {
+            for &(nt, _) in mesh.node_corners(i) {
+                let n = &tris[nt];
+                for k in 0..3 {
+                    let (p, q) = (n[k], n[(k + 1) % 3]);
+                    let big_d = rf.project(&(reference[q] - reference[p]));
+                    let small_d = cf.project(&(x[q] - x[p]));
+                    dd += small_d * big_d.transpose();
+                    mm += big_d * big_d.transpose();
+                }
+            }
+        }
+        let f = mm.try_inverse().map(|mi| dd * mi);
+        let Some(f_inv) = f.and_then(|f| f.try_inverse()) else {
+            return Err(Error::Geometry("membrane geometry: singular neighbourhood stretch".into()));
+        };
+        let p1 = f_inv * cf.project(&(x[t[1]] - x[t[0]]));
+        let p2 = f_inv * cf.project(&(x[t[2]] - x[t[0]]));
+        for (a, b) in [(p1, p2), (-p1, p2 - p1), (-p2, p1 - p2)] {
+            let cross = a.x * b.y - a.y * b.x;
+            worst = worst.min(cross.abs().atan2(a.dot(&b)));
+        }
+    }
+    Ok(worst)
+}
+
+/// An orthonormal basis of a triangle's plane: the first edge's direction and its normal in-plane.
+struct TangentFrame {
+    u: Vector3<f64>,
+    v: Vector3<f64>,
+}
+
+impl TangentFrame {
+    fn of(x: &[Vector3<f64>], t: &[usize; 3]) -> Option<TangentFrame> {
+        let n = twice_area_normal(x, t).try_normalize(0.0)?;
+        let u = (x[t[1]] - x[t[0]]).try_normalize(0.0)?;
+        Some(TangentFrame { u, v: n.cross(&u) })
+    }
+    fn project(&self, e: &Vector3<f64>) -> Vector2<f64> {
+        Vector2::new(self.u.dot(e), self.v.dot(e))
+    }
+}
+
 /// The membrane's section by the plane `z = z0`: one segment `[x_a, y_a, x_b, y_b]` per
 /// triangle that the plane cuts (edge crossings linearly interpolated; a node on the plane
 /// counts as above it, so every cut triangle gives exactly two crossings).
@@ -248,6 +320,43 @@ mod tests {
         let ma = min_angle(&mesh, x).unwrap();
         assert!(ma > 0.8 && ma <= PI / 3.0 + 1e-12, "{ma}");
         assert!(area(&mesh, &x[1..]).is_err());
+    }
+
+    /// A homogeneous stretch closes the plain smallest angle, not the unstretched one; a mesh-scale
+    /// tangential jitter closes both.
+    #[test]
+    fn unstretched_angle_ignores_a_smooth_stretch() {
+        let mesh = Mesh::icosphere(4).unwrap();
+        let r = &mesh.reference;
+        let deg = |v: f64| v.to_degrees();
+        let plain0 = deg(min_angle(&mesh, r).unwrap());
+        let un0 = deg(min_angle_unstretched(&mesh, r, r).unwrap());
+        assert!((un0 - plain0).abs() < 1e-9, "{un0} {plain0}");
+        // stretch 1.8 : 1 : 0.7 with a shear
+        let a = nalgebra::Matrix3::new(1.8, 0.4, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.7);
+        let x: Vec<_> = r.iter().map(|p| a * p).collect();
+        let plain = deg(min_angle(&mesh, &x).unwrap());
+        let un = deg(min_angle_unstretched(&mesh, r, &x).unwrap());
+        assert!(plain < plain0 - 10.0, "the stretch closes angles: {plain0} → {plain}");
+        assert!((un - un0).abs() < 1.5, "unstretched {un0} → {un}");
+        // tangential jitter of 15 % of the edge length on top of the stretch
+        let es = edge_stats(&mesh, r).unwrap();
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let y: Vec<_> = r
+            .iter()
+            .map(|p| {
+                let j = Vector3::new(rnd(), rnd(), rnd()) * 0.3 * es.mean;
+                a * (p + j - p * p.dot(&j))
+            })
+            .collect();
+        let un_j = deg(min_angle_unstretched(&mesh, r, &y).unwrap());
+        eprintln!("smallest angle: reference {plain0:.2}°, stretched {plain:.2}° (unstretched {un:.2}°), jittered unstretched {un_j:.2}°");
+        assert!(un_j < un0 - 8.0, "jitter closes the unstretched angle: {un0} → {un_j}");
+        assert!(min_angle_unstretched(&mesh, &r[1..], &x).is_err());
     }
 
     #[test]

@@ -82,7 +82,7 @@ pub const MEMBRANE_SOLVER_SERIES: [(&str, &str, &str); 5] = [
 ];
 
 /// Per-capsule series `capsule/<id>/<suffix>`: (suffix, unit, meaning).
-pub const CAPSULE_SERIES: [(&str, &str, &str); 20] = [
+pub const CAPSULE_SERIES: [(&str, &str, &str); 21] = [
     ("centroid_x", "a", "volume centroid x"),
     ("centroid_y", "a", "volume centroid y"),
     ("centroid_z", "a", "volume centroid z"),
@@ -101,6 +101,11 @@ pub const CAPSULE_SERIES: [(&str, &str, &str); 20] = [
     ("axis_long", "a", "longest semi-axis of the equivalent ellipsoid"),
     ("near_wall", "1", "nodes whose kernel crosses a wall"),
     ("min_angle", "deg", "smallest triangle angle (mesh quality)"),
+    (
+        "min_angle_unstretched",
+        "deg",
+        "smallest triangle angle with the neighbourhood's stretch removed (mesh distortion, not material strain)",
+    ),
     ("volume_correction", "1", "cumulative volume added by the optional correction / V0 (0 when off)"),
     ("wall_distance", "cells", "smallest node-to-wall distance in grid cells (the kernel reaches 2)"),
 ];
@@ -138,7 +143,7 @@ pub fn capsule_series(id: usize, suffix: &str) -> String {
 }
 
 /// The values of [`CAPSULE_SERIES`], in the same order.
-pub fn capsule_values(s: &crate::diagnostics::CapsuleScalars) -> [f64; 20] {
+pub fn capsule_values(s: &crate::diagnostics::CapsuleScalars) -> [f64; 21] {
     [
         s.centroid[0],
         s.centroid[1],
@@ -158,6 +163,7 @@ pub fn capsule_values(s: &crate::diagnostics::CapsuleScalars) -> [f64; 20] {
         s.axes[0],
         s.near_wall as f64,
         s.min_angle,
+        s.min_angle_unstretched,
         s.volume_correction,
         s.wall_distance,
     ]

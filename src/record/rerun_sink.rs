@@ -282,7 +282,10 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
         let mut health = vec![
             ts("(V − V0)/V0", per("volume_drift")),
             ts("wall gap [cells]", per("wall_distance")),
-            ts("smallest triangle angle [°]", per("min_angle")),
+            ts(
+                "smallest triangle angle [°]: plain, unstretched",
+                [per("min_angle"), per("min_angle_unstretched")].concat(),
+            ),
             ts("near-wall nodes", per("near_wall")),
         ];
         if d.capsules > 1 {
