@@ -13,15 +13,14 @@ use capsule_view::bench;
 use capsule_view::case::Case;
 use capsule_view::checkpoint::Checkpoint;
 use capsule_view::error::Error;
-use capsule_view::record::mcap_sink::McapSink;
+use capsule_view::log::meta::{self as log_meta, Key};
+use capsule_view::log::McapSink;
 use capsule_view::record::rerun_sink::{Display, RerunSink, Target};
 use capsule_view::record::CheckpointTarget;
 use capsule_view::record::Recorders;
-use capsule_view::scalar_log;
 use capsule_view::sim::{Profile, Progress, Simulation, StopReason};
 use capsule_view::sweep::{self, Overrides};
 use clap::{Args, Parser, Subcommand};
-use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -458,8 +457,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             if let Target::Save(p) = &target {
                 refuse_existing(p, "the Rerun recording", force)?;
             }
-            let log = capsule_view::analysis::replay::read(&mcap)?;
-            let s = capsule_view::record::replay::to_rerun(&log, &target)?;
+            let log = capsule_view::log::read(&mcap)?;
+            let s = capsule_view::record::from_log::to_rerun(&log, &target)?;
             out!(
                 "replayed {} series ({} samples), {} outline frames, {} passage(s) marked{}",
                 s.series,
@@ -552,10 +551,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Report { mcaps, out } => {
-            let runs = mcaps
-                .iter()
-                .map(|p| Ok((p.clone(), capsule_view::analysis::replay::read(p)?)))
-                .collect::<Result<Vec<_>>>()?;
+            let runs =
+                mcaps.iter().map(|p| Ok((p.clone(), capsule_view::log::read(p)?))).collect::<Result<Vec<_>>>()?;
             let (rows, notes) = capsule_view::analysis::report::summarize(&runs);
             for n in &notes {
                 eprintln!("note: {n}");
@@ -598,10 +595,8 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Steady { mcaps, window, tol_a, tol_v, csv } => {
             use capsule_view::analysis::steady;
             let criteria = steady::Criteria { window, tol_a, tol_v };
-            let runs = mcaps
-                .iter()
-                .map(|p| Ok((p.clone(), capsule_view::analysis::replay::read(p)?)))
-                .collect::<Result<Vec<_>>>()?;
+            let runs =
+                mcaps.iter().map(|p| Ok((p.clone(), capsule_view::log::read(p)?))).collect::<Result<Vec<_>>>()?;
             let labels = capsule_view::analysis::report::run_labels(&runs);
             out!(
                 "| run | Re | Ca | forces | t end | A (window) | dA/dt | V (window) | dV/dt / V | outcome | settled at | first plateau: t, A, V | Amax (t) | volume drift (uncorrected) | min angle |"
@@ -612,8 +607,8 @@ fn dispatch(cli: Cli) -> Result<()> {
                     .to_string(),
             ];
             for ((path, log), label) in runs.iter().zip(&labels) {
-                let m = |k: &str| log.metadata.get(k).cloned().unwrap_or_default();
-                let (re, ca, forces) = (m("re"), m("ca"), capsule_view::analysis::report::force_area(log));
+                let m = |k: Key| log.meta(k).unwrap_or_default().to_string();
+                let (re, ca, forces) = (m(Key::Re), m(Key::Ca), log.force_area());
                 let results = match steady::steady_all(log, &criteria) {
                     Ok(r) => r,
                     Err(e) => {
@@ -645,8 +640,8 @@ fn dispatch(cli: Cli) -> Result<()> {
                     lines.push(format!(
                         "{},{re},{ca},{},{},{forces},{:.4},{:.6},{:.3e},{:.6},{v_slope_rel:.3e},{},{settle_csv},{plateau_csv},{:.6},{:.4},{:.4e},{:.2}",
                         path.display(),
-                        m("cells_per_diameter"),
-                        m("mesh_level"),
+                        m(Key::CellsPerDiameter),
+                        m(Key::MeshLevel),
                         s.t_last,
                         s.a_mean,
                         s.a_slope,
@@ -794,7 +789,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Series { mcap, names, every } => {
-            let log = capsule_view::analysis::replay::read(&mcap)?;
+            let log = capsule_view::log::read(&mcap)?;
             if names.is_empty() {
                 for (name, series) in &log.series {
                     out!("{name}  ({} samples)", series.v.len());
@@ -962,64 +957,6 @@ fn stage_line(profile: &Profile) -> String {
     stages.join(", ")
 }
 
-/// The MCAP metadata record of a run: the case and its parameters (`report` matches runs by
-/// them; `replay` rebuilds the walls from the geometry entries).
-fn run_metadata(case: &Case, n_across: usize) -> BTreeMap<String, String> {
-    let mut metadata = BTreeMap::from([
-        ("case".to_string(), case.name.clone()),
-        ("re".to_string(), case.physics.re.to_string()),
-        ("cells_per_diameter".to_string(), case.numerics.cells_per_diameter.to_string()),
-        ("cells_across".to_string(), n_across.to_string()),
-        ("geometry".to_string(), format!("{:?}", case.geometry.kind).to_lowercase()),
-        ("mirror_z".to_string(), case.geometry.mirror_z.to_string()),
-        ("time_unit".to_string(), "a/U0 (message time 1 s = 1 a/U0)".to_string()),
-        ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-    ]);
-    if let Some(c) = &case.capsule {
-        metadata.insert("ca".into(), c.ca.to_string());
-        metadata.insert("mesh_level".into(), c.mesh_level.to_string());
-        metadata.insert("bending".into(), c.bending.to_string());
-        metadata.insert("kappa0".into(), c.kappa0.to_string());
-        metadata.insert("force_area".into(), c.force_area.name().into());
-        metadata.insert("bending_stencil".into(), c.bending_stencil.name().into());
-        metadata.insert("bending_operator".into(), c.bending_operator.name().into());
-        metadata.insert("mesh_mobility".into(), case.numerics.mesh_mobility.to_string());
-        metadata.insert("volume_correction".into(), case.numerics.volume_correction.to_string());
-    }
-    let n = &case.numerics;
-    metadata.insert("cfl".into(), n.cfl.to_string());
-    metadata.insert("dt_max".into(), n.dt_max.to_string());
-    metadata.insert("spectral_cfl".into(), n.spectral_cfl.to_string());
-    let g = &case.geometry;
-    for (k, v) in [
-        ("inlet_length", g.inlet_length),
-        ("outlet_length", g.outlet_length),
-        ("length", g.length),
-        ("gap", g.gap),
-        ("width", g.width),
-    ] {
-        if let Some(v) = v {
-            metadata.insert(k.into(), v.to_string());
-        }
-    }
-    if let Some(r) = &case.release {
-        metadata.insert("release_distance".into(), r.distance.to_string());
-        metadata.insert("release_count".into(), r.count.to_string());
-        if r.count > 1 {
-            // pair/<i>/gap is logged only below this: its absence then means "never closer"
-            metadata.insert("membrane_gap_reach".into(), capsule_view::diagnostics::MEMBRANE_GAP_REACH.to_string());
-        }
-        if let Some(d) = r.spacing {
-            metadata.insert("release_spacing".into(), d.to_string());
-        }
-        if let Some(t) = r.prerelax {
-            metadata.insert("release_prerelax".into(), t.to_string());
-            metadata.insert("release_prerelax_length".into(), r.prerelax_length.to_string());
-        }
-    }
-    metadata
-}
-
 /// This process's peak resident memory (Linux: VmHWM of /proc/self/status), MB.
 fn peak_memory_mb() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -1111,7 +1048,7 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
     if let (Some((_, c)), Some(_)) = (&resumed, &mcap_path) {
         match c.mcap.as_ref().map(PathBuf::from) {
             Some(old) if old.exists() => {
-                prefix = Some((old.clone(), scalar_log::read_prefix(&old, c.state.fluid.steps)?))
+                prefix = Some((old.clone(), capsule_view::log::format::read_prefix(&old, c.state.fluid.steps)?))
             }
             Some(old) => eprintln!(
                 "warning: the log of the first part ({}) is gone; the new log starts at step {}",
@@ -1134,10 +1071,9 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
             }
             Err(e) => return Err(e.into()),
         };
-        let mut meta = run_metadata(case, resolved.n_across);
+        let mut meta = log_meta::run_metadata(case, resolved.n_across);
         if let Some((p, c)) = &resumed {
-            meta.insert("resumed_from".into(), p.display().to_string());
-            meta.insert("resumed_at_step".into(), c.state.fluid.steps.to_string());
+            log_meta::mark_resumed(&mut meta, p, c.state.fluid.steps);
         }
         let mut m = McapSink::create(mp, meta)?;
         if let Some((old, msgs)) = &prefix {
@@ -1224,13 +1160,8 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
     // the stage profile of whatever ran (also of a run that stopped unstable)
     let profile = sim.profile;
     if let Some(m) = rec.mcap.as_mut() {
-        let mut meta: BTreeMap<String, String> = profile
-            .rows()
-            .iter()
-            .map(|(k, v)| (format!("{}_seconds", k.replace(' ', "_")), format!("{v:.6}")))
-            .collect();
-        meta.insert("steps".into(), sim.fluid.steps.to_string());
-        if let Err(e) = m.metadata("capsule-view profile", meta) {
+        let meta = log_meta::profile_record(&profile.rows(), sim.fluid.steps);
+        if let Err(e) = m.metadata(log_meta::PROFILE_RECORD, meta) {
             eprintln!("error: writing the profile to the MCAP log: {e}");
         }
     }

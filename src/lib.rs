@@ -44,7 +44,7 @@
 //! * [`diagnostics`] — pure functions of the state (fluid and capsule scalars, the mid-plane
 //!   slice).
 //! * [`record`] — Rerun and MCAP sinks; all paths and topics in [`record::paths`].
-//! * [`scalar_log`] — the MCAP format of the scalar series (writer and readers share it).
+//! * [`log`] — the run log (MCAP): its format, series names, metadata keys, writer and reader.
 //! * [`analysis`] — MCAP replay, passage metrics, run summaries, report plots, the study's figures and tables.
 //! * [`sweep`] — many runs as child processes (bounded concurrency, skip complete ones, resume
 //!   interrupted ones from their checkpoints) or a Slurm job array.
@@ -64,9 +64,9 @@ pub mod coupling;
 pub mod diagnostics;
 pub mod error;
 pub mod fluid;
+pub mod log;
 pub mod membrane;
 pub mod record;
-pub mod scalar_log;
 pub mod scene;
 pub mod sim;
 pub mod sweep;

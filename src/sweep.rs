@@ -31,12 +31,12 @@
 //! `cells · (t_end − t_start) / h` (steps ∝ t/h at a fixed CFL number), so the ETA holds across
 //! resolutions.
 
-use crate::analysis::replay;
 use crate::case::Case;
 use crate::checkpoint::Checkpoint;
 use crate::error::{Error, Result};
-use crate::record::mcap_sink::McapSink;
-use crate::scalar_log;
+use crate::log::names::{self, solver};
+use crate::log::McapSink;
+use crate::log::{self as run_log, format as log_format};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -170,7 +170,7 @@ pub fn plan(cases: &[PathBuf], out: &Path, over: &Overrides) -> Result<Vec<Job>>
 /// (a fresh checkout has the committed results but none of the recordings). `None`: the job
 /// still has to run.
 fn completed_marker(job: &Job, results_dir: Option<&Path>) -> Option<PathBuf> {
-    let whole = |mcap: &Path| replay::read(mcap).is_ok_and(|l| !l.truncated);
+    let whole = |mcap: &Path| run_log::read(mcap).is_ok_and(|l| !l.truncated);
     if job.done.is_file() && whole(&job.mcap) {
         return Some(job.done.clone());
     }
@@ -306,18 +306,18 @@ impl Outcome {
 /// pair series and outlines (everything `report` reads), the capsule count and Δt. The fluid
 /// and solver diagnostics stay in the full log.
 pub fn compact_topic(topic: &str) -> bool {
-    topic.starts_with("capsule/") || topic.starts_with("pair/") || topic == "solver/capsules" || topic == "solver/dt"
+    names::is_per_capsule(topic) || topic == solver::CAPSULES || topic == solver::DT
 }
 
 /// Write the compact log of `src` (the [`compact_topic`] messages, the run's metadata and
 /// profile) to `dst`; returns the number of messages kept.
 pub fn compact_log(src: &Path, dst: &Path) -> Result<usize> {
-    let log = replay::read(src)?;
-    let msgs = scalar_log::read_messages(src, |topic, _| compact_topic(topic))?;
+    let log = run_log::read(src)?;
+    let msgs = log_format::read_messages(src, |topic, _| compact_topic(topic))?;
     let mut m = McapSink::create(dst, log.metadata.clone())?;
     m.write_raw(&msgs)?;
     if !log.profile.is_empty() {
-        m.metadata("capsule-view profile", log.profile.clone())?;
+        m.metadata(run_log::meta::PROFILE_RECORD, log.profile.clone())?;
     }
     m.finish()?;
     Ok(msgs.len())

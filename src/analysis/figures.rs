@@ -37,9 +37,11 @@
 
 use super::passage::{gaps, membrane_gaps, min_in, value_at, PairSeries, EQ_LEAD, OVERSHOOT_WINDOW};
 use super::plots::{write_chart, Chart, Curve};
-use super::replay::Log;
 use super::report::{file_safe, passage_curve, with_holes, Row};
 use crate::error::{Error, Result};
+use crate::log::meta::Key;
+use crate::log::names::{self, capsule};
+use crate::log::Log;
 use std::path::{Path, PathBuf};
 
 /// Distinct values of `key` over `rows`, ascending.
@@ -66,28 +68,28 @@ pub(crate) struct TimeFigure {
 pub(crate) const TIME_FIGURES: [TimeFigure; 5] = [
     TimeFigure {
         stem: "velocity",
-        series: "speed",
+        series: capsule::SPEED,
         by_v_ref: true,
         title: "Capsule speed through the corner",
         y_label: "V / Veq",
     },
     TimeFigure {
         stem: "area",
-        series: "reduced_area",
+        series: capsule::REDUCED_AREA,
         by_v_ref: false,
         title: "Reduced membrane area",
         y_label: "A = area / 4πa²",
     },
     TimeFigure {
         stem: "sigma2_max",
-        series: "sigma2_max",
+        series: capsule::SIGMA2_MAX,
         by_v_ref: false,
         title: "Largest principal tension, maximum",
         y_label: "σ2 max (Gs)",
     },
     TimeFigure {
         stem: "sigma2_mean",
-        series: "sigma2_mean",
+        series: capsule::SIGMA2_MEAN,
         by_v_ref: false,
         title: "Largest principal tension, area-weighted mean",
         y_label: "σ2 mean (Gs)",
@@ -95,7 +97,7 @@ pub(crate) const TIME_FIGURES: [TimeFigure; 5] = [
     // the study's code stores tensions per triangle: its average may be this one
     TimeFigure {
         stem: "sigma2_mean_tri",
-        series: "sigma2_mean_tri",
+        series: capsule::SIGMA2_MEAN_TRI,
         by_v_ref: false,
         title: "Largest principal tension, plain mean over triangles",
         y_label: "σ2 mean over triangles (Gs)",
@@ -286,7 +288,7 @@ fn runs_of<'a>(
 ) -> Vec<(&'a Log, &'a str, Vec<&'a Row>)> {
     runs.iter()
         .zip(names)
-        .filter(|((_, log), _)| log.metadata.get("release_count").and_then(|c| c.parse().ok()).is_some_and(&keep))
+        .filter(|((_, log), _)| log.meta_as(Key::ReleaseCount).is_some_and(&keep))
         .map(|((p, log), name)| {
             let run = p.display().to_string();
             (log, name.as_str(), rows.iter().filter(|r| r.run == run).collect())
@@ -294,19 +296,15 @@ fn runs_of<'a>(
         .collect()
 }
 
-fn meta(log: &Log, key: &str) -> Option<f64> {
-    log.metadata.get(key).and_then(|v| v.parse().ok())
-}
-
 /// A run's (Ca, Re, d0), as its case set them.
 fn ca_re_d0(log: &Log) -> (Option<f64>, Option<f64>, Option<f64>) {
-    (meta(log, "ca"), meta(log, "re"), meta(log, "release_spacing"))
+    (log.meta_as::<f64>(Key::Ca), log.meta_as::<f64>(Key::Re), log.meta_as::<f64>(Key::ReleaseSpacing))
 }
 
 /// The leading columns of a table row: Ca, Re, d0 and the cells per diameter.
 fn table_keys(log: &Log) -> [String; 4] {
     let (ca, re, d0) = ca_re_d0(log);
-    let cpd = log.metadata.get("cells_per_diameter").cloned().unwrap_or_default();
+    let cpd = log.meta(Key::CellsPerDiameter).unwrap_or_default().to_string();
     [num(ca), num(re), num(d0), cpd]
 }
 
@@ -337,7 +335,7 @@ fn csv_name(name: &str) -> String {
 /// The range of a gap series `d` whose leading capsule passed as `lead`: d min over the whole
 /// run (for a close release the transient just after it), d min over the leader's passage
 /// window [t0 − 5, t0 + 10] (the corner's squeeze), d max, d at the end of the series.
-fn gap_range(d: Option<&super::replay::Series>, lead: Option<&Row>) -> [Option<f64>; 4] {
+fn gap_range(d: Option<&crate::log::Series>, lead: Option<&Row>) -> [Option<f64>; 4] {
     let d_min = d.and_then(|s| s.v.iter().copied().reduce(f64::min));
     let d_min_passage =
         d.zip(lead).and_then(|(s, r)| min_in(s, r.passage.t0 - EQ_LEAD, r.passage.t0 + OVERSHOOT_WINDOW));
@@ -400,7 +398,7 @@ impl GapMin {
 /// The membrane gap's minimum for gap `i` (between capsules i and i + 1) of a run.
 fn gap_min(log: &Log, i: usize) -> GapMin {
     let logged = membrane_gaps(log).into_iter().find(|g| g.0 == i).and_then(|g| g.1.v.iter().copied().reduce(f64::min));
-    match (logged, meta(log, "membrane_gap_reach")) {
+    match (logged, log.meta_as::<f64>(Key::MembraneGapReach)) {
         (Some(v), _) => GapMin::Min(v),
         (None, Some(r)) => GapMin::Beyond(r),
         (None, None) => GapMin::NotLogged,
@@ -438,7 +436,7 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
     for (log, name, rs) in &pairs {
         let cap = |id: usize| rs.iter().copied().find(|r| r.passage.capsule == id);
         let (lead, trail) = (cap(0), cap(1));
-        let forces = super::report::force_area(log);
+        let forces = log.force_area();
         let mut vals = vec![
             lead.map(|r| r.passage.a_max),
             trail.map(|r| r.passage.a_max),
@@ -447,7 +445,7 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
             lead.and_then(|r| r.passage.v_max_ratio),
             trail.and_then(|r| r.passage.v_max_ratio),
         ];
-        vals.extend(gap_range(log.series.get("pair/0/d"), lead));
+        vals.extend(gap_range(log.series.get(&names::pair_series(0)), lead));
         let keys = table_keys(log);
         let md_keys = [&keys[..], &[name.to_string()]].concat();
         let csv_keys = [&keys[..], &[forces, csv_name(name)]].concat();
@@ -463,7 +461,7 @@ fn pairs(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], ou
             .iter()
             .filter(|(log, _, _)| (key(log).0, key(log).1) == (ca, re))
             .filter_map(|(log, name, rs)| {
-                let s = log.series.get("pair/0/d")?;
+                let s = log.series.get(&names::pair_series(0))?;
                 let t0 = rs.iter().find(|r| r.passage.capsule == 0).map_or(0.0, |r| r.passage.t0);
                 let label = key(log).2.map_or(name.to_string(), |d0| format!("d0 = {d0}"));
                 Some(Curve::line(label, s.t.iter().map(|t| t - t0).zip(s.v.iter().copied()).collect()))
@@ -499,7 +497,7 @@ fn trains(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], o
     );
     for (log, name, rs) in &trains {
         let keys = table_keys(log);
-        let forces = super::report::force_area(log);
+        let forces = log.force_area();
         let gaps = gaps(log);
         for r in rs {
             let id = r.passage.capsule;
@@ -593,7 +591,7 @@ pub struct Comparison {
 /// `same_clock`: the two runs released their capsules at the same times, so that equal t is
 /// also compared.
 pub fn compare(log: &Log, r: &Row, qlog: &Log, q: &Row, same_clock: bool) -> Option<Comparison> {
-    let sp = |l: &'_ Log, row: &Row| l.series.get(&format!("capsule/{}/speed", row.passage.capsule)).cloned();
+    let sp = |l: &'_ Log, row: &Row| l.capsule(row.passage.capsule, capsule::SPEED).ok().cloned();
     let (v, vr) = (sp(log, r)?, sp(qlog, q)?);
     let (t0, t0r) = (r.passage.t0, q.passage.t0);
     // relative deviations over the run's passage window, the reference read at t + shift
@@ -635,19 +633,28 @@ pub fn compare(log: &Log, r: &Row, qlog: &Log, q: &Row, same_clock: bool) -> Opt
 /// Every run against the runs that differ from it only in resolution or only in Dc (the
 /// finest and the longest of those the reference).
 fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String], out: &mut Written) -> Result<()> {
-    let m = |log: &Log, k: &str| log.metadata.get(k).cloned().unwrap_or_default();
+    let m = |log: &Log, k: Key| log.meta(k).unwrap_or_default().to_string();
     let physics = |log: &Log| {
-        ["re", "ca", "bending", "kappa0", "release_count", "release_spacing", "release_prerelax", "geometry"]
-            .map(|k| m(log, k))
-            .to_vec()
-            .into_iter()
-            .chain([super::report::force_area(log)])
-            .collect::<Vec<_>>()
+        [
+            Key::Re,
+            Key::Ca,
+            Key::Bending,
+            Key::Kappa0,
+            Key::ReleaseCount,
+            Key::ReleaseSpacing,
+            Key::ReleasePrerelax,
+            Key::Geometry,
+        ]
+        .map(|k| m(log, k))
+        .to_vec()
+        .into_iter()
+        .chain([log.force_area()])
+        .collect::<Vec<_>>()
     };
     // an entry a log lacks counts as below every value (and equal to itself)
-    let num = |log: &Log, k: &str| meta(log, k).unwrap_or(f64::NEG_INFINITY);
-    let resolution = |log: &Log| (num(log, "cells_per_diameter"), num(log, "mesh_level"));
-    let dc = |log: &Log| num(log, "release_distance");
+    let num = |log: &Log, k: Key| log.meta_as::<f64>(k).unwrap_or(f64::NEG_INFINITY);
+    let resolution = |log: &Log| (num(log, Key::CellsPerDiameter), num(log, Key::MeshLevel));
+    let dc = |log: &Log| num(log, Key::ReleaseDistance);
     let pct = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{:+.2} %", 100.0 * v));
     // a window cut short by the end of a log (a run stopped part of the way) says where it ends
     let partial = |end: f64| {
@@ -705,9 +712,9 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
                     pct(Some(c.d_a_max)),
                     pct(Some(c.d_sigma2_peak)),
                     r.passage.wall_distance_min,
-                    r.passage.wall_distance_min * 2.0 / num(li, "cells_per_diameter"),
+                    r.passage.wall_distance_min * 2.0 / num(li, Key::CellsPerDiameter),
                     q.passage.wall_distance_min,
-                    q.passage.wall_distance_min * 2.0 / num(lj, "cells_per_diameter")
+                    q.passage.wall_distance_min * 2.0 / num(lj, Key::CellsPerDiameter)
                 );
                 csv += &format!(
                     "{},{},{differs},{},{:.6},{:.6},{},{},{:.6},{},{},{},{:.6},{:.6},{:.4},{:.4},{:.4}\n",
@@ -740,8 +747,8 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analysis::replay::Series;
     use crate::analysis::report::{run_labels, summarize};
+    use crate::log::Series;
 
     /// A synthetic corner passage of capsule `id` (speed dip at `tc`, area peak `1 + amp`), as
     /// in the passage test: the centroid comes up the primary arm and turns into +x at `tc`.
@@ -754,14 +761,14 @@ mod tests {
             v: t.iter().map(|&x| f(x)).collect(),
         };
         let mut put = |q: &str, v: Series| {
-            log.series.insert(format!("capsule/{id}/{q}"), v);
+            log.series.insert(names::capsule_series(id, q), v);
         };
-        put("speed", s(&|x| 1.5 - 10.0 * amp * g(x, tc, 0.7) + 0.05 * g(x, tc + 2.0, 0.7)));
-        put("reduced_area", s(&|x| 1.0 + amp * g(x, tc + 0.8, 1.0)));
-        put("sigma2_max", s(&|x| 0.5 + 3.0 * amp * g(x, tc + 0.5, 1.0)));
-        put("sigma2_mean", s(&|x| 0.2 + amp * g(x, tc + 0.5, 1.0)));
-        put("centroid_y", s(&|x| (1.5 * (x - tc)).min(0.0)));
-        put("centroid_x", s(&|x| (1.5 * (x - tc)).max(0.0)));
+        put(capsule::SPEED, s(&|x| 1.5 - 10.0 * amp * g(x, tc, 0.7) + 0.05 * g(x, tc + 2.0, 0.7)));
+        put(capsule::REDUCED_AREA, s(&|x| 1.0 + amp * g(x, tc + 0.8, 1.0)));
+        put(capsule::SIGMA2_MAX, s(&|x| 0.5 + 3.0 * amp * g(x, tc + 0.5, 1.0)));
+        put(capsule::SIGMA2_MEAN, s(&|x| 0.2 + amp * g(x, tc + 0.5, 1.0)));
+        put(capsule::CENTROID_Y, s(&|x| (1.5 * (x - tc)).min(0.0)));
+        put(capsule::CENTROID_X, s(&|x| (1.5 * (x - tc)).max(0.0)));
     }
 
     fn run(case: &str, re: f64, ca: f64, count: usize, d0: f64) -> (PathBuf, Log) {
@@ -785,10 +792,10 @@ mod tests {
                 // a close release: the membranes come within reach around t = 10, closest 0.4
                 let (tg, v): (Vec<f64>, Vec<f64>) =
                     t.iter().map(|&x| (x, 2.0 * d0 - 0.1 + 0.001 * (x - 10.0).powi(2))).filter(|p| p.1 < 0.5).unzip();
-                log.series.insert(format!("pair/{i}/gap"), Series { step: (0..tg.len() as u32).collect(), t: tg, v });
+                log.series.insert(names::pair_gap_series(i), Series { step: (0..tg.len() as u32).collect(), t: tg, v });
             }
             let v = t.iter().map(|x| d0 + 0.01 * x).collect();
-            log.series.insert(format!("pair/{i}/d"), Series { step: (0..t.len() as u32).collect(), t, v });
+            log.series.insert(names::pair_series(i), Series { step: (0..t.len() as u32).collect(), t, v });
         }
         (PathBuf::from(format!("{case}.mcap")), log)
     }
@@ -870,7 +877,7 @@ mod tests {
         // the same single at a coarser grid, 1 % faster throughout
         let (_, mut coarse) = run("single_ca0.35_re50", 50.0, 0.35, 1, 0.0);
         coarse.metadata.insert("cells_per_diameter".into(), "16".into());
-        if let Some(s) = coarse.series.get_mut("capsule/0/speed") {
+        if let Some(s) = coarse.series.get_mut(&names::capsule_series(0, capsule::SPEED)) {
             s.v.iter_mut().for_each(|v| *v *= 1.01);
         }
         runs.push((PathBuf::from("coarse/single_ca0.35_re50.mcap"), coarse));

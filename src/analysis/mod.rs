@@ -5,6 +5,5 @@ pub mod figures;
 pub mod modes;
 pub mod passage;
 pub mod plots;
-pub mod replay;
 pub mod report;
 pub mod steady;

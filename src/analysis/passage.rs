@@ -22,8 +22,9 @@
 //! Velocities are divided by a reference `Veq`: the capsule's own by default, or that of a
 //! single capsule at the same Re and Ca when one is supplied ([`Normalisation`]).
 
-use super::replay::{Log, Series};
 use crate::error::{Error, Result};
+use crate::log::names::{self, capsule};
+use crate::log::{Log, Series};
 use crate::scene::W;
 use serde::Serialize;
 
@@ -107,34 +108,26 @@ pub fn min_in(s: &Series, a: f64, b: f64) -> Option<f64> {
     window(s, a, b).map(|(_, v)| v).reduce(f64::min)
 }
 
-/// Capsule ids present in a log.
-pub fn capsule_ids(log: &Log) -> Vec<usize> {
-    let mut ids: Vec<usize> =
-        log.series.keys().filter_map(|k| k.strip_prefix("capsule/")?.strip_suffix("/speed")?.parse().ok()).collect();
-    ids.sort_unstable();
-    ids
-}
-
 /// A function picking one kind of pair series from a log ([`gaps`], [`membrane_gaps`]).
 pub type PairSeries = fn(&Log) -> Vec<(usize, &Series)>;
 
 /// The interspacing series `pair/<i>/d` of a log (gap `i` between capsules `i` and `i + 1`),
 /// sorted by `i`.
 pub fn gaps(log: &Log) -> Vec<(usize, &Series)> {
-    pair_series(log, crate::record::paths::PAIR_SERIES.0)
+    pair_series(log, names::PAIR_SERIES.0)
 }
 
 /// The membrane-gap series `pair/<i>/gap` of a log, sorted by `i` (logged only while the gap is
 /// below the reach in the metadata's `membrane_gap_reach`; none in logs written before it).
 pub fn membrane_gaps(log: &Log) -> Vec<(usize, &Series)> {
-    pair_series(log, crate::record::paths::PAIR_GAP_SERIES.0)
+    pair_series(log, names::PAIR_GAP_SERIES.0)
 }
 
 fn pair_series<'a>(log: &'a Log, suffix: &str) -> Vec<(usize, &'a Series)> {
     let mut gaps: Vec<(usize, &Series)> = log
         .series
         .iter()
-        .filter_map(|(n, s)| Some((n.strip_prefix("pair/")?.strip_suffix(suffix)?.strip_suffix('/')?.parse().ok()?, s)))
+        .filter_map(|(n, s)| names::parse_pair(n).and_then(|(i, q)| (q == suffix).then_some((i, s))))
         .collect();
     gaps.sort_unstable_by_key(|g| g.0);
     gaps
@@ -143,10 +136,10 @@ fn pair_series<'a>(log: &'a Log, suffix: &str) -> Vec<(usize, &'a Series)> {
 /// The passage metrics of capsule `id`; `v_ref` overrides the normalisation with a single
 /// capsule's Veq. An error when the capsule never came near the corner.
 pub fn passage(log: &Log, id: usize, v_ref: Option<f64>) -> Result<Passage> {
-    let get = |q: &str| log.get(&format!("capsule/{id}/{q}"));
-    let (speed, area) = (get("speed")?, get("reduced_area")?);
-    let (cx, cy) = (get("centroid_x")?, get("centroid_y")?);
-    let (s2max, s2mean) = (get("sigma2_max")?, get("sigma2_mean")?);
+    let get = |q: &str| log.capsule(id, q);
+    let (speed, area) = (get(capsule::SPEED)?, get(capsule::REDUCED_AREA)?);
+    let (cx, cy) = (get(capsule::CENTROID_X)?, get(capsule::CENTROID_Y)?);
+    let (s2max, s2mean) = (get(capsule::SIGMA2_MAX)?, get(capsule::SIGMA2_MEAN)?);
     let near_corner = |i: usize| cx.v[i] < W / 2.0 + W && cy.v[i] > -W / 2.0 - W;
     let n = speed.v.len().min(cx.v.len()).min(cy.v.len());
     let (i0, v_min) = (0..n)
@@ -171,11 +164,10 @@ pub fn passage(log: &Log, id: usize, v_ref: Option<f64>) -> Result<Passage> {
     let (a_max, t_amax) = max_in(area, t_eq, end).unwrap_or((f64::NAN, t0));
     let s2_peak = max_in(s2max, t_eq, end).map_or(f64::NAN, |x| x.0);
     let s2_mean_peak = max_in(s2mean, t_eq, end).map_or(f64::NAN, |x| x.0);
-    let s2_mean_tri_peak = get("sigma2_mean_tri").ok().and_then(|s| max_in(s, t_eq, end)).map_or(f64::NAN, |x| x.0);
-    let wall = log
-        .get(&format!("capsule/{id}/wall_distance"))
-        .map(|s| s.v.iter().copied().fold(f64::INFINITY, f64::min))
-        .unwrap_or(f64::NAN);
+    let s2_mean_tri_peak =
+        get(capsule::SIGMA2_MEAN_TRI).ok().and_then(|s| max_in(s, t_eq, end)).map_or(f64::NAN, |x| x.0);
+    let wall =
+        get(capsule::WALL_DISTANCE).map(|s| s.v.iter().copied().fold(f64::INFINITY, f64::min)).unwrap_or(f64::NAN);
     let (v_ref, normalisation) = match v_ref {
         Some(v) => (Some(v), Normalisation::Single),
         None => (v_eq, Normalisation::Own),
@@ -221,18 +213,18 @@ mod tests {
         let g = |x: f64, c: f64, w: f64| (-((x - c) / w).powi(2)).exp();
         let mut log = Log::default();
         let ins = |log: &mut Log, q: &str, s: Series| {
-            log.series.insert(format!("capsule/0/{q}"), s);
+            log.series.insert(names::capsule_series(0, q), s);
         };
-        ins(&mut log, "speed", series(&t, |x| 1.5 - 0.1 * g(x, 10.0, 0.7) + 0.05 * g(x, 12.0, 0.7)));
-        ins(&mut log, "reduced_area", series(&t, |x| 1.02 + 0.08 * g(x, 10.8, 1.0)));
-        ins(&mut log, "sigma2_max", series(&t, |x| 0.5 + 0.3 * g(x, 10.5, 1.0)));
-        ins(&mut log, "sigma2_mean", series(&t, |x| 0.2 + 0.1 * g(x, 10.5, 1.0)));
-        ins(&mut log, "wall_distance", series(&t, |x| 4.0 - g(x, 10.0, 1.0)));
-        ins(&mut log, "sigma2_mean_tri", series(&t, |x| 0.25 + 0.12 * g(x, 10.4, 1.0)));
+        ins(&mut log, capsule::SPEED, series(&t, |x| 1.5 - 0.1 * g(x, 10.0, 0.7) + 0.05 * g(x, 12.0, 0.7)));
+        ins(&mut log, capsule::REDUCED_AREA, series(&t, |x| 1.02 + 0.08 * g(x, 10.8, 1.0)));
+        ins(&mut log, capsule::SIGMA2_MAX, series(&t, |x| 0.5 + 0.3 * g(x, 10.5, 1.0)));
+        ins(&mut log, capsule::SIGMA2_MEAN, series(&t, |x| 0.2 + 0.1 * g(x, 10.5, 1.0)));
+        ins(&mut log, capsule::WALL_DISTANCE, series(&t, |x| 4.0 - g(x, 10.0, 1.0)));
+        ins(&mut log, capsule::SIGMA2_MEAN_TRI, series(&t, |x| 0.25 + 0.12 * g(x, 10.4, 1.0)));
         // y rises to the corner at t = 10, then x grows
-        ins(&mut log, "centroid_y", series(&t, |x| (1.5 * (x - 10.0)).min(0.0)));
-        ins(&mut log, "centroid_x", series(&t, |x| (1.5 * (x - 10.0)).max(0.0)));
-        assert_eq!(capsule_ids(&log), vec![0]);
+        ins(&mut log, capsule::CENTROID_Y, series(&t, |x| (1.5 * (x - 10.0)).min(0.0)));
+        ins(&mut log, capsule::CENTROID_X, series(&t, |x| (1.5 * (x - 10.0)).max(0.0)));
+        assert_eq!(log.capsule_ids(), vec![0]);
         let p = passage(&log, 0, None).unwrap();
         assert!((p.t0 - 10.0).abs() < 0.051, "{}", p.t0);
         assert!((p.v_min - 1.4).abs() < 1e-3);
@@ -246,7 +238,7 @@ mod tests {
         assert!((p.sigma2_mean_tri_peak - 0.37).abs() < 1e-3, "{}", p.sigma2_mean_tri_peak);
         // a log written before the series: NaN, the other metrics unchanged
         let mut old = log.clone();
-        old.series.remove("capsule/0/sigma2_mean_tri");
+        old.series.remove(&names::capsule_series(0, capsule::SIGMA2_MEAN_TRI));
         let p_old = passage(&old, 0, None).unwrap();
         assert!(p_old.sigma2_mean_tri_peak.is_nan() && p_old.sigma2_mean_peak == p.sigma2_mean_peak);
         assert_eq!(p.normalisation, Normalisation::Own);
@@ -254,10 +246,11 @@ mod tests {
         assert_eq!(q.normalisation, Normalisation::Single);
         assert!((q.v_min_ratio.unwrap() - p.v_min / 1.6).abs() < 1e-12);
         // a log that ends inside the corner is an incomplete passage, not a metric
-        log.series.insert("capsule/0/centroid_x".into(), series(&t, |x| (1.5 * (x - 10.0)).clamp(0.0, 3.0)));
+        log.series
+            .insert(names::capsule_series(0, capsule::CENTROID_X), series(&t, |x| (1.5 * (x - 10.0)).clamp(0.0, 3.0)));
         assert!(passage(&log, 0, None).is_err());
         // a capsule that never reaches the corner is an error, not a metric
-        log.series.insert("capsule/0/centroid_y".into(), series(&t, |_| -20.0));
+        log.series.insert(names::capsule_series(0, capsule::CENTROID_Y), series(&t, |_| -20.0));
         assert!(passage(&log, 0, None).is_err());
     }
 }

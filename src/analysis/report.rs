@@ -2,9 +2,11 @@
 //! normalisation of SPEC.md (pairs and trains by the single capsule's Veq at the same Re and Ca
 //! when that run is among the inputs), written as `summary.json` and `summary.csv`.
 
-use super::passage::{capsule_ids, gaps, membrane_gaps, passage, PairSeries, Passage};
-use super::replay::{Log, Series};
+use super::passage::{gaps, membrane_gaps, passage, PairSeries, Passage};
 use crate::error::{Error, Result};
+use crate::log::meta::Key;
+use crate::log::names::{self, capsule};
+use crate::log::{Log, Series};
 use crate::scene::W;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -26,16 +28,6 @@ pub struct Row {
     pub passage: Passage,
 }
 
-fn meta<T: std::str::FromStr>(log: &Log, key: &str) -> Option<T> {
-    log.metadata.get(key).and_then(|v| v.parse().ok())
-}
-
-/// The force weighting of a run's membranes (`capsule.force_area`): the log's `force_area`
-/// entry; logs written before the option existed used the reference area.
-pub fn force_area(log: &Log) -> String {
-    log.metadata.get("force_area").cloned().unwrap_or_else(|| "reference".into())
-}
-
 /// Passage metrics of every capsule of every run. A capsule that never reached the corner is
 /// skipped (listed in the returned notes).
 pub fn summarize(runs: &[(PathBuf, Log)]) -> (Vec<Row>, Vec<String>) {
@@ -43,28 +35,33 @@ pub fn summarize(runs: &[(PathBuf, Log)]) -> (Vec<Row>, Vec<String>) {
     let mut notes = Vec::new();
     // Veq of the single-capsule runs, by (Re, Ca, resolution, membrane model)
     let key = |log: &Log| {
-        (meta::<f64>(log, "re"), meta::<f64>(log, "ca"), meta::<u32>(log, "cells_per_diameter"), force_area(log))
+        (
+            log.meta_as::<f64>(Key::Re),
+            log.meta_as::<f64>(Key::Ca),
+            log.meta_as::<u32>(Key::CellsPerDiameter),
+            log.force_area(),
+        )
     };
     let singles: Vec<_> = runs
         .iter()
-        .filter(|(_, log)| meta::<usize>(log, "release_count") == Some(1))
+        .filter(|(_, log)| log.meta_as::<usize>(Key::ReleaseCount) == Some(1))
         .filter_map(|(_, log)| Some((key(log), passage(log, 0, None).ok()?.v_eq?)))
         .collect();
     for (path, log) in runs {
-        let count = meta::<usize>(log, "release_count");
+        let count = log.meta_as::<usize>(Key::ReleaseCount);
         let v_ref =
             if count.unwrap_or(1) > 1 { singles.iter().find(|(k, _)| *k == key(log)).map(|(_, v)| *v) } else { None };
-        for id in capsule_ids(log) {
+        for id in log.capsule_ids() {
             match passage(log, id, v_ref) {
                 Ok(p) => rows.push(Row {
                     run: path.display().to_string(),
-                    case: log.metadata.get("case").cloned().unwrap_or_default(),
-                    re: meta(log, "re"),
-                    ca: meta(log, "ca"),
+                    case: log.meta(Key::Case).unwrap_or_default().to_string(),
+                    re: log.meta_as(Key::Re),
+                    ca: log.meta_as(Key::Ca),
                     count,
-                    spacing: meta(log, "release_spacing"),
-                    cells_per_diameter: meta(log, "cells_per_diameter"),
-                    force_area: force_area(log),
+                    spacing: log.meta_as(Key::ReleaseSpacing),
+                    cells_per_diameter: log.meta_as(Key::CellsPerDiameter),
+                    force_area: log.force_area(),
                     passage: p,
                 }),
                 Err(e) => notes.push(format!("{}: {e}", path.display())),
@@ -172,11 +169,11 @@ pub fn write_summary(dir: &Path, rows: &[Row]) -> Result<()> {
 pub fn run_labels(runs: &[(PathBuf, Log)]) -> Vec<String> {
     let mut labels: Vec<String> = runs
         .iter()
-        .map(|(p, log)| log.metadata.get("case").cloned().unwrap_or_else(|| p.display().to_string()))
+        .map(|(p, log)| log.meta(Key::Case).map_or_else(|| p.display().to_string(), str::to_string))
         .collect();
-    let cpd = |i: usize| runs[i].1.metadata.get("cells_per_diameter").map(|c| format!("{c} cpd"));
-    let level = |i: usize| runs[i].1.metadata.get("mesh_level").map(|l| format!("level {l}"));
-    let weighting = |i: usize| Some(format!("{} area", force_area(&runs[i].1)));
+    let cpd = |i: usize| runs[i].1.meta(Key::CellsPerDiameter).map(|c| format!("{c} cpd"));
+    let level = |i: usize| runs[i].1.meta(Key::MeshLevel).map(|l| format!("level {l}"));
+    let weighting = |i: usize| Some(format!("{} area", runs[i].1.force_area()));
     let stem = |i: usize| runs[i].0.file_stem().map(|s| s.to_string_lossy().into_owned());
     let path = |i: usize| Some(runs[i].0.display().to_string());
     for extra in [&cpd as &dyn Fn(usize) -> Option<String>, &level, &weighting, &stem, &path] {
@@ -211,7 +208,7 @@ pub(crate) const PLOT_WINDOW: (f64, f64) = (-10.0, 20.0);
 /// The series `capsule/<id>/<q>` of a row's capsule divided by `scale`, against t − t0 over
 /// [`PLOT_WINDOW`].
 pub(crate) fn passage_curve(log: &Log, r: &Row, q: &str, scale: f64, label: String) -> Option<super::plots::Curve> {
-    let s = log.series.get(&format!("capsule/{}/{q}", r.passage.capsule))?;
+    let s = log.capsule(r.passage.capsule, q).ok()?;
     let t0 = r.passage.t0;
     let points =
         s.t.iter()
@@ -293,13 +290,12 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
     let mut arms = None;
     for ((_, log), case) in runs.iter().zip(&names) {
         if arms.is_none() {
-            arms = meta::<f64>(log, "inlet_length").zip(meta::<f64>(log, "outlet_length"));
+            arms = log.meta_as::<f64>(Key::InletLength).zip(log.meta_as::<f64>(Key::OutletLength));
         }
-        for id in capsule_ids(log) {
-            let (Some(x), Some(y)) = (
-                log.series.get(&format!("capsule/{id}/centroid_x")),
-                log.series.get(&format!("capsule/{id}/centroid_y")),
-            ) else {
+        for id in log.capsule_ids() {
+            let (Some(x), Some(y)) =
+                (log.capsule(id, capsule::CENTROID_X).ok(), log.capsule(id, capsule::CENTROID_Y).ok())
+            else {
                 continue;
             };
             tr.push(Curve::line(format!("{case} #{id}"), x.v.iter().copied().zip(y.v.iter().copied()).collect()));
@@ -325,12 +321,15 @@ pub fn write_plots(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row]) -> Result<
     // relative to Vmin of its first capsule
     for ((p, log), name) in runs.iter().zip(&names) {
         let Some(r0) = rows.iter().find(|r| r.run == p.display().to_string()) else { continue };
-        let Some(a) = meta::<f64>(log, "inlet_length").zip(meta::<f64>(log, "outlet_length")) else { continue };
+        let Some(a) = log.meta_as::<f64>(Key::InletLength).zip(log.meta_as::<f64>(Key::OutletLength)) else { continue };
         let mut sec = Vec::new();
         for dt in OUTLINE_TIMES {
             let t = r0.passage.t0 + dt;
-            for (name, frames) in log.arrays.iter().filter(|(n, _)| n.ends_with("/outline_z0")) {
-                let id = name.trim_start_matches("capsule/").trim_end_matches("/outline_z0");
+            let outlines = log.arrays.iter().filter_map(|(n, frames)| match names::parse_capsule(n) {
+                Some((id, q)) if q == capsule::OUTLINE_Z0 => Some((id, frames)),
+                _ => None,
+            });
+            for (id, frames) in outlines {
                 // the frame nearest to t, if within half a second of it
                 let Some((tf, v)) = frames.iter().min_by(|x, y| (x.0 - t).abs().total_cmp(&(y.0 - t).abs())) else {
                     continue;

@@ -27,9 +27,9 @@
 //! the **plateau** (its start, A and V means), also when the final window fails. The thresholds are definitions, not fits: the slopes and
 //! the window means are always reported, so a reader can apply another.
 
-use super::passage::capsule_ids;
-use super::replay::{Log, Series};
 use crate::error::{Error, Result};
+use crate::log::names::capsule;
+use crate::log::{Log, Series};
 
 /// Thresholds of the steady-state test.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -150,8 +150,8 @@ fn settled_from(s: &Series, centre: f64, band: f64) -> Option<f64> {
 
 /// The steady-state test of capsule `id` of `log`.
 pub fn steady(log: &Log, id: usize, c: &Criteria) -> Result<Steady> {
-    let a = log.get(&format!("capsule/{id}/reduced_area"))?;
-    let v = log.get(&format!("capsule/{id}/speed"))?;
+    let a = log.capsule(id, capsule::REDUCED_AREA)?;
+    let v = log.capsule(id, capsule::SPEED)?;
     let t_last = a.t.last().copied().ok_or_else(|| Error::Mcap(format!("capsule {id}: empty series")))?;
     let from = t_last - c.window;
     if a.t.first().is_none_or(|t0| *t0 > from) {
@@ -176,8 +176,9 @@ pub fn steady(log: &Log, id: usize, c: &Criteria) -> Result<Steady> {
     let (i_max, a_max) =
         a.v.iter().copied().enumerate().fold((0, f64::NEG_INFINITY), |m, (i, x)| if x > m.1 { (i, x) } else { m });
     let plateau = first_plateau(a, v, c);
-    let last = |q: &str| log.series.get(&format!("capsule/{id}/{q}")).and_then(|s| s.last());
-    let volume_drift = last("volume_drift").unwrap_or(f64::NAN) - last("volume_correction").unwrap_or(0.0);
+    let last = |q: &str| log.capsule(id, q).ok().and_then(|s| s.last());
+    let volume_drift =
+        last(capsule::VOLUME_DRIFT).unwrap_or(f64::NAN) - last(capsule::VOLUME_CORRECTION).unwrap_or(0.0);
     Ok(Steady {
         capsule: id,
         t_last,
@@ -191,18 +192,19 @@ pub fn steady(log: &Log, id: usize, c: &Criteria) -> Result<Steady> {
         t_amax: a.t[i_max],
         plateau,
         volume_drift,
-        min_angle: last("min_angle").unwrap_or(f64::NAN),
+        min_angle: last(capsule::MIN_ANGLE).unwrap_or(f64::NAN),
     })
 }
 
 /// The test for every capsule of a log.
 pub fn steady_all(log: &Log, c: &Criteria) -> Result<Vec<Steady>> {
-    capsule_ids(log).into_iter().map(|id| steady(log, id, c)).collect()
+    log.capsule_ids().into_iter().map(|id| steady(log, id, c)).collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::log::names;
 
     fn log(f_a: impl Fn(f64) -> f64, f_v: impl Fn(f64) -> f64, t_end: f64) -> Log {
         let t: Vec<f64> = (0..=(t_end * 20.0) as usize).map(|i| i as f64 * 0.05).collect();
@@ -212,8 +214,8 @@ mod tests {
             step: vec![0; t.len()],
             v: t.iter().map(|x| f(*x)).collect(),
         };
-        l.series.insert("capsule/0/reduced_area".into(), s(&f_a));
-        l.series.insert("capsule/0/speed".into(), s(&f_v));
+        l.series.insert(names::capsule_series(0, capsule::REDUCED_AREA), s(&f_a));
+        l.series.insert(names::capsule_series(0, capsule::SPEED), s(&f_v));
         l
     }
 

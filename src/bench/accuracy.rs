@@ -123,7 +123,7 @@ fn variant(base: &toml::Table, p: &Point) -> toml::Table {
 }
 
 /// Metrics of capsule 0's passage in a log.
-fn metrics(log: &crate::analysis::replay::Log) -> std::result::Result<[f64; 4], String> {
+fn metrics(log: &crate::log::Log) -> std::result::Result<[f64; 4], String> {
     let p = passage(log, 0, None).map_err(|e| e.to_string())?;
     match (p.v_min_ratio, p.v_max_ratio) {
         (Some(a), Some(b)) => Ok([a, b, p.a_max, p.sigma2_max_peak]),
@@ -170,7 +170,12 @@ pub fn run(base_path: &Path, dir: &Path, pts: &[Point], repeats: usize) -> Resul
         } else {
             "finished".into()
         };
-        let steps = first.log.as_ref().ok().and_then(|l| l.profile.get("steps")).and_then(|s| s.parse().ok());
+        let steps = first
+            .log
+            .as_ref()
+            .ok()
+            .and_then(|l| l.profile.get(crate::log::meta::PROFILE_STEPS))
+            .and_then(|s| s.parse().ok());
         rows.push(Row {
             point: p.clone(),
             grid: grids[k],

@@ -10,8 +10,8 @@
 //! whole MCAP, or the `.stopped` marker of earlier versions) are not run again, so an
 //! interrupted batch resumes.
 
-use crate::analysis::replay::{self, Log};
 use crate::error::{Error, Result};
+use crate::log::{self as run_log, Log};
 use crate::sweep::{self, number_after, stopped_diagnosis, Job, Outcome, Overrides};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -118,7 +118,7 @@ fn stopped_marker(job: &Job) -> PathBuf {
 /// A previous stop of this job (its marker, with a whole MCAP): the outcome it had.
 fn previous_stop(job: &Job) -> Option<Outcome> {
     let text = std::fs::read_to_string(stopped_marker(job)).ok()?;
-    if !replay::read(&job.mcap).is_ok_and(|l| !l.truncated) {
+    if !run_log::read(&job.mcap).is_ok_and(|l| !l.truncated) {
         return None;
     }
     let last_line = text.lines().next()?.to_string();
@@ -178,7 +178,7 @@ pub fn run(jobs: &[Job], concurrent: usize) -> Result<Vec<RunRecord>> {
             Outcome::Interrupted { .. } | Outcome::NotStarted => outcome.describe(),
             _ => String::new(),
         };
-        let log = replay::read(&job.mcap).map_err(|e| e.to_string());
+        let log = run_log::read(&job.mcap).map_err(|e| e.to_string());
         out.push(RunRecord {
             name,
             wall_seconds,

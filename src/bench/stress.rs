@@ -232,7 +232,7 @@ fn assess(point: Point, rec: &RunRecord) -> Row {
         Err(e) => Err(e.clone()),
         Ok(log) if log.truncated => Err("MCAP truncated".into()),
         Ok(log) => {
-            let dt = log.series.get("solver/dt");
+            let dt = log.series.get(crate::log::names::solver::DT);
             last_step = dt.and_then(|s| s.step.last()).map(|&s| s as u64);
             last_time = dt.and_then(|s| s.t.last()).copied();
             let bad = log.series.iter().find(|(_, s)| s.v.iter().any(|v| !v.is_finite()));

@@ -2,18 +2,19 @@
 //!
 //! `record` reads `diagnostics` only, never solver internals. It implements the time loop's
 //! output interface ([`crate::sim::observe`]): outputs depend on the simulation, never the
-//! other way round. Entity paths and topics are all in [`paths`].
+//! other way round. Its Rerun-only entity paths are in [`entities`]; the series and topic names in
+//! [`crate::log::names`].
 
-pub mod mcap_sink;
-pub mod paths;
-pub mod replay;
+pub mod entities;
+pub mod from_log;
 pub mod rerun_sink;
+pub mod values;
 
 use crate::diagnostics::{CapsuleScalars, FluidScalars, MidPlane};
 use crate::error::Result;
 use crate::fluid::grid::Geometry;
+use crate::log::{names, McapSink};
 use crate::sim::observe::{MeshFrame, Observer, SimState, SimStateView, Wants};
-use mcap_sink::McapSink;
 use rerun_sink::RerunSink;
 
 /// The set of sinks of one run.
@@ -98,9 +99,9 @@ impl Observer for Recorders {
     }
 
     fn scalars(&mut self, step: u64, t: f64, s: &FluidScalars) -> Result<()> {
-        let values = paths::fluid_values(s);
+        let values = values::fluid_values(s);
         if let Some(m) = self.mcap.as_mut() {
-            for ((name, _, _), v) in paths::FLUID_SERIES.iter().zip(values.iter()) {
+            for ((name, _, _), v) in names::FLUID_SERIES.iter().zip(values.iter()) {
                 m.write(name, step, t, *v)?;
             }
         }
@@ -135,18 +136,18 @@ impl Observer for Recorders {
         pairs: &[crate::diagnostics::PairScalars],
     ) -> Result<()> {
         if let Some(m) = self.mcap.as_mut() {
-            for ((name, _, _), v) in paths::MEMBRANE_SOLVER_SERIES.iter().zip(membrane.iter()) {
+            for ((name, _, _), v) in names::MEMBRANE_SOLVER_SERIES.iter().zip(membrane.iter()) {
                 m.write(name, step, t, *v)?;
             }
             for c in s {
-                for ((suffix, _, _), v) in paths::CAPSULE_SERIES.iter().zip(paths::capsule_values(c).iter()) {
-                    m.write(&paths::capsule_series(c.id, suffix), step, t, *v)?;
+                for ((suffix, _, _), v) in names::CAPSULE_SERIES.iter().zip(values::capsule_values(c).iter()) {
+                    m.write(&names::capsule_series(c.id, suffix), step, t, *v)?;
                 }
             }
             for p in pairs {
-                m.write(&paths::pair_series(p.i), step, t, p.d)?;
+                m.write(&names::pair_series(p.i), step, t, p.d)?;
                 if let Some(g) = p.gap {
-                    m.write(&paths::pair_gap_series(p.i), step, t, g)?;
+                    m.write(&names::pair_gap_series(p.i), step, t, g)?;
                 }
             }
         }
@@ -184,7 +185,7 @@ impl Observer for Recorders {
     fn mesh(&mut self, step: u64, t: f64, frame: &MeshFrame<'_>) -> Result<()> {
         if let Some(m) = self.mcap.as_mut() {
             let flat: Vec<f64> = frame.outline.iter().flatten().copied().collect();
-            m.write_values(&paths::capsule_series(frame.id, paths::OUTLINE_SERIES.0), step, t, &flat)?;
+            m.write_values(&names::capsule_series(frame.id, names::OUTLINE_SERIES.0), step, t, &flat)?;
         }
         if let Some(r) = self.rerun.as_mut() {
             r.mesh(step, t, frame)?;

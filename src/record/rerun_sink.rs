@@ -5,19 +5,20 @@
 //! Cost: scalar series are buffered and sent as columns ([`SCALAR_BLOCK`] samples per chunk, or
 //! at least every [`SCALAR_FLUSH_FILE`] / [`SCALAR_FLUSH_LIVE`] of wall time), so a run at one
 //! sample per step does not pay one Arrow chunk (≈ 1 kB of schema) per sample; the mesh
-//! topology is static; a track re-logs only its last block of [`paths::TRACK_BLOCK`] segments.
+//! topology is static; a track re-logs only its last block of [`TRACK_BLOCK`] segments.
 //!
 //! Deterministic content: the recording id is the case name and the wall-clock `log_time`
 //! timeline is off; data carry the `step` (sequence) and `sim_time` (duration, 1 s = 1 a/U0)
 //! timelines.
 
-use super::paths;
+use super::{entities, values};
 use crate::analysis::passage::Passage;
-use crate::analysis::replay::{Log, Series};
 use crate::case::{Case, SliceField};
 use crate::diagnostics::{MidPlane, SliceFields};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Geometry;
+use crate::log::names::{self, capsule, fluid, solver};
+use crate::log::{Log, Series};
 use crate::scene::walls::wall_quads;
 use rerun::components::Colormap;
 use rerun::{ChannelDatatype, DepthImage, ImageFormat, Mesh3D, RecordingStream, RecordingStreamBuilder};
@@ -35,6 +36,8 @@ pub enum Target {
 
 /// Scalar samples per series sent as one chunk.
 pub const SCALAR_BLOCK: usize = 256;
+/// Segments per block of a centroid track ([`entities::capsule_track`]).
+pub const TRACK_BLOCK: usize = 32;
 /// Longest wall time a buffered scalar sample waits when saving to a file.
 pub const SCALAR_FLUSH_FILE: Duration = Duration::from_secs(30);
 /// … and when streaming to a live viewer.
@@ -173,23 +176,23 @@ fn ts(title: &str, contents: impl IntoIterator<Item = String>) -> rerun::bluepri
 fn fluid_panels(capsules: bool) -> Vec<rerun::blueprint::ContainerLike> {
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     let mut p = vec![
-        ts("Flow rate in / out [U0 a²]", s(&["fluid/flow_rate_in", "fluid/flow_rate_out"])),
-        ts("Max speed [U0]", s(&["fluid/max_speed"])),
-        ts("Max |div u| [U0/a]", s(&["fluid/max_divergence"])),
-        ts("Kinetic energy", s(&["fluid/kinetic_energy"])),
-        ts("max |∂u/∂t| [U0²/a]", s(&["fluid/rate_of_change"])),
-        ts("V-cycles", s(&["solver/pressure_cycles", "solver/viscous_cycles"])),
-        ts("Final residuals", s(&["solver/pressure_residual", "solver/viscous_residual"])),
-        ts("Driving gradient (duct)", s(&["fluid/drive_gradient"])),
+        ts("Flow rate in / out [U0 a²]", s(&[fluid::FLOW_RATE_IN, fluid::FLOW_RATE_OUT])),
+        ts("Max speed [U0]", s(&[fluid::MAX_SPEED])),
+        ts("Max |div u| [U0/a]", s(&[fluid::MAX_DIVERGENCE])),
+        ts("Kinetic energy", s(&[fluid::KINETIC_ENERGY])),
+        ts("max |∂u/∂t| [U0²/a]", s(&[fluid::RATE_OF_CHANGE])),
+        ts("V-cycles", s(&[solver::PRESSURE_CYCLES, solver::VISCOUS_CYCLES])),
+        ts("Final residuals", s(&[solver::PRESSURE_RESIDUAL, solver::VISCOUS_RESIDUAL])),
+        ts("Driving gradient (duct)", s(&[fluid::DRIVE_GRADIENT])),
     ];
     if capsules {
         p.push(ts(
             "Δt and membrane limits [a/U0]",
-            s(&["solver/dt", "solver/dt_spectral", "solver/dt_elastic", "solver/dt_bending"]),
+            s(&[solver::DT, solver::DT_SPECTRAL, solver::DT_ELASTIC, solver::DT_BENDING]),
         ));
-        p.push(ts("Near-wall nodes, capsules in the domain", s(&["solver/near_wall_nodes", "solver/capsules"])));
+        p.push(ts("Near-wall nodes, capsules in the domain", s(&[solver::NEAR_WALL_NODES, solver::CAPSULES])));
     } else {
-        p.push(ts("Δt [a/U0]", s(&["solver/dt"])));
+        p.push(ts("Δt [a/U0]", s(&[solver::DT])));
     }
     p
 }
@@ -212,26 +215,26 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
     };
     let ids = 0..d.capsules;
     let mut slice_views: Vec<rerun::blueprint::ContainerLike> = Vec::new();
-    let arrows = if d.slices.velocity { vec![format!("/{}", paths::SLICE_ARROWS)] } else { Vec::new() };
+    let arrows = if d.slices.velocity { vec![format!("/{}", entities::SLICE_ARROWS)] } else { Vec::new() };
     for (on, path, title) in [
-        (d.slices.speed, paths::SLICE_SPEED, "Mid-plane speed |u| [U0]"),
-        (d.slices.pressure, paths::SLICE_PRESSURE, "Mid-plane pressure [μU0/a]"),
-        (d.slices.vorticity, paths::SLICE_VORTICITY, "Mid-plane vorticity ω_z [U0/a]"),
+        (d.slices.speed, entities::SLICE_SPEED, "Mid-plane speed |u| [U0]"),
+        (d.slices.pressure, entities::SLICE_PRESSURE, "Mid-plane pressure [μU0/a]"),
+        (d.slices.vorticity, entities::SLICE_VORTICITY, "Mid-plane vorticity ω_z [U0/a]"),
     ] {
         if on {
-            let mut c = vec![format!("/{path}"), format!("/{}", paths::SLICE_SOLID)];
+            let mut c = vec![format!("/{path}"), format!("/{}", entities::SLICE_SOLID)];
             c.extend(arrows.iter().cloned());
             slice_views.push(Spatial2DView::new(title).with_origin("/slice").with_contents(c).into());
         }
     }
     let mut tabs: Vec<rerun::blueprint::ContainerLike> = Vec::new();
     if d.capsules > 0 {
-        tabs.push(TextLogView::new("Passage metrics").with_origin(format!("/{}", paths::PASSAGE_LOG)).into());
+        tabs.push(TextLogView::new("Passage metrics").with_origin(format!("/{}", entities::PASSAGE_LOG)).into());
     }
     tabs.extend([
-        TextDocumentView::new("Membrane colours").with_origin(format!("/{}", paths::MESH_LEGEND)).into(),
-        TextDocumentView::new("Slice colours").with_origin(format!("/{}", paths::SLICE_LEGEND)).into(),
-        TextDocumentView::new("Case").with_origin(format!("/{}", paths::CASE_TEXT)).into(),
+        TextDocumentView::new("Membrane colours").with_origin(format!("/{}", entities::MESH_LEGEND)).into(),
+        TextDocumentView::new("Slice colours").with_origin(format!("/{}", entities::SLICE_LEGEND)).into(),
+        TextDocumentView::new("Case").with_origin(format!("/{}", entities::CASE_TEXT)).into(),
     ]);
     let text = Tabs::new(tabs);
     let mut left: Vec<rerun::blueprint::ContainerLike> = vec![Spatial3DView::new("Scene").with_origin("/world").into()];
@@ -241,7 +244,7 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
     if d.capsules > 0 {
         let close: Vec<String> = ids
             .clone()
-            .flat_map(|i| [format!("/{}", paths::capsule_mesh(i)), format!("/{}", paths::capsule_centroid(i))])
+            .flat_map(|i| [format!("/{}", entities::capsule_mesh(i)), format!("/{}", entities::capsule_centroid(i))])
             .collect();
         lower.push(Spatial3DView::new("Membranes (σ2)").with_origin("/world").with_contents(close).into());
     }
@@ -260,36 +263,37 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
     let right: rerun::blueprint::ContainerLike = if d.capsules == 0 {
         Grid::new(fluid_panels(false)).into()
     } else {
-        let per = |q: &str| ids.clone().map(move |i| paths::capsule_series(i, q)).collect::<Vec<_>>();
+        let per = |q: &str| ids.clone().map(move |i| names::capsule_series(i, q)).collect::<Vec<_>>();
         let markers = |series: &str| {
             ids.clone()
                 .flat_map(|i| {
-                    paths::PASSAGE_MARKERS
+                    entities::PASSAGE_MARKERS
                         .iter()
                         .filter(move |(_, s, _)| *s == series)
-                        .map(move |(m, _, _)| paths::passage_marker(i, m))
+                        .map(move |(m, _, _)| entities::passage_marker(i, m))
                 })
                 .collect::<Vec<_>>()
         };
-        let mut v = per("speed");
-        v.extend(markers("speed"));
-        let mut a = per("reduced_area");
-        a.extend(markers("reduced_area"));
-        let mut panels = vec![ts("V [U0] ◆ Veq Vmin Vmax", v), ts("A ◆ Amax", a), ts("σ2 max [Gs]", per("sigma2_max"))];
+        let mut v = per(capsule::SPEED);
+        v.extend(markers(capsule::SPEED));
+        let mut a = per(capsule::REDUCED_AREA);
+        a.extend(markers(capsule::REDUCED_AREA));
+        let mut panels =
+            vec![ts("V [U0] ◆ Veq Vmin Vmax", v), ts("A ◆ Amax", a), ts("σ2 max [Gs]", per(capsule::SIGMA2_MAX))];
         if d.capsules > 1 {
-            panels.push(ts("d", (0..d.capsules - 1).map(paths::pair_series)));
+            panels.push(ts("d", (0..d.capsules - 1).map(names::pair_series)));
         }
         let mut health = vec![
-            ts("(V − V0)/V0", per("volume_drift")),
-            ts("wall gap [cells]", per("wall_distance")),
+            ts("(V − V0)/V0", per(capsule::VOLUME_DRIFT)),
+            ts("wall gap [cells]", per(capsule::WALL_DISTANCE)),
             ts(
                 "smallest triangle angle [°]: plain, unstretched",
-                [per("min_angle"), per("min_angle_unstretched")].concat(),
+                [per(capsule::MIN_ANGLE), per(capsule::MIN_ANGLE_UNSTRETCHED)].concat(),
             ),
-            ts("near-wall nodes", per("near_wall")),
+            ts("near-wall nodes", per(capsule::NEAR_WALL)),
         ];
         if d.capsules > 1 {
-            health.push(ts("membrane gap [a]", (0..d.capsules - 1).map(paths::pair_gap_series)));
+            health.push(ts("membrane gap [a]", (0..d.capsules - 1).map(names::pair_gap_series)));
         }
         Tabs::new([
             Vertical::new(panels).with_name("Capsules").into(),
@@ -305,9 +309,9 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
         .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
         .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
         .with_time_panel(match window {
-            None => TimePanel::new().with_timeline(paths::TIMELINE_SIM).with_play_state(PlayState::Following),
+            None => TimePanel::new().with_timeline(entities::TIMELINE_SIM).with_play_state(PlayState::Following),
             Some([a, b]) => TimePanel::new()
-                .with_timeline(paths::TIMELINE_SIM)
+                .with_timeline(entities::TIMELINE_SIM)
                 .with_time_selection(rerun::time::TimeInt::from_secs(a)..=rerun::time::TimeInt::from_secs(b))
                 .with_loop_mode(LoopMode::Selection)
                 .with_play_state(PlayState::Playing),
@@ -364,8 +368,8 @@ impl RerunSink {
     }
 
     fn time(&self, step: u64, t: f64) {
-        self.rec.set_time_sequence(paths::TIMELINE_STEP, step as i64);
-        self.rec.set_duration_secs(paths::TIMELINE_SIM, t);
+        self.rec.set_time_sequence(entities::TIMELINE_STEP, step as i64);
+        self.rec.set_duration_secs(entities::TIMELINE_SIM, t);
     }
 
     /// Static content: walls, the case text, series styling.
@@ -374,8 +378,8 @@ impl RerunSink {
         if walls {
             log_walls(&self.rec, geo)?;
         }
-        self.rec.log_static(paths::CASE_TEXT, &rerun::TextDocument::new(case_text.to_string())).map_err(rr)?;
-        for (name, unit, what) in paths::FLUID_SERIES {
+        self.rec.log_static(entities::CASE_TEXT, &rerun::TextDocument::new(case_text.to_string())).map_err(rr)?;
+        for (name, unit, what) in names::FLUID_SERIES {
             style_series(&self.rec, name, unit, what, None)?;
         }
         Ok(())
@@ -405,8 +409,8 @@ impl RerunSink {
                 continue;
             }
             let times = [
-                rerun::TimeColumn::new_sequence(paths::TIMELINE_STEP, c.steps.drain(..)),
-                rerun::TimeColumn::new_duration_secs(paths::TIMELINE_SIM, c.times.drain(..)),
+                rerun::TimeColumn::new_sequence(entities::TIMELINE_STEP, c.steps.drain(..)),
+                rerun::TimeColumn::new_duration_secs(entities::TIMELINE_SIM, c.times.drain(..)),
             ];
             let cols = rerun::Scalars::new(c.values.drain(..)).columns_of_unit_batches().map_err(rr)?;
             self.rec.send_columns(name.as_str(), times, cols).map_err(rr)?;
@@ -416,7 +420,7 @@ impl RerunSink {
     }
 
     pub fn scalars(&mut self, step: u64, t: f64, values: &[f64]) -> Result<()> {
-        for ((name, _, _), v) in paths::FLUID_SERIES.iter().zip(values) {
+        for ((name, _, _), v) in names::FLUID_SERIES.iter().zip(values) {
             self.push(name, step, t, *v)?;
         }
         Ok(())
@@ -473,7 +477,7 @@ impl RerunSink {
                 d.arrow_spacing, d.speed_range[1]
             );
         }
-        self.rec.log_static(paths::SLICE_LEGEND, &rerun::TextDocument::from_markdown(legend)).map_err(rr)?;
+        self.rec.log_static(entities::SLICE_LEGEND, &rerun::TextDocument::from_markdown(legend)).map_err(rr)?;
         self.legend_logged = true;
         Ok(())
     }
@@ -488,9 +492,9 @@ impl RerunSink {
         let (w, h) = (plane.width, plane.height);
         let d = &self.display;
         for (on, path, data, map, range) in [
-            (d.slices.speed, paths::SLICE_SPEED, &plane.speed, Colormap::Viridis, d.speed_range),
-            (d.slices.pressure, paths::SLICE_PRESSURE, &plane.pressure, Colormap::Plasma, pr),
-            (d.slices.vorticity, paths::SLICE_VORTICITY, &plane.vorticity, Colormap::Spectral, vr),
+            (d.slices.speed, entities::SLICE_SPEED, &plane.speed, Colormap::Viridis, d.speed_range),
+            (d.slices.pressure, entities::SLICE_PRESSURE, &plane.pressure, Colormap::Plasma, pr),
+            (d.slices.vorticity, entities::SLICE_VORTICITY, &plane.vorticity, Colormap::Spectral, vr),
         ] {
             if !on || data.len() != w * h {
                 continue;
@@ -518,7 +522,7 @@ impl RerunSink {
                 let y = plane.corner[1] + (h - r1) as f64 * plane.h;
                 let map = rerun::GridMap::new(rgba, ImageFormat::rgba8([rw as u32, rh as u32]), plane.h as f32)
                     .with_translation([x as f32, y as f32, 0.0]);
-                self.rec.log(format!("{}/{k}", paths::WORLD_SLICE), &map).map_err(rr)?;
+                self.rec.log(format!("{}/{k}", entities::WORLD_SLICE), &map).map_err(rr)?;
             }
         }
         if d.slices.velocity && plane.u.len() == w * h {
@@ -537,7 +541,7 @@ impl RerunSink {
         let img = rerun::Image::from_rgba32(rgba, [plane.width as u32, plane.height as u32])
             .with_draw_order(5.0)
             .with_opacity(0.99);
-        self.rec.log_static(paths::SLICE_SOLID, &img).map_err(rr)
+        self.rec.log_static(entities::SLICE_SOLID, &img).map_err(rr)
     }
 
     /// In-plane velocity arrows on a lattice of spacing `arrow_spacing`, in the 2D view (pixel
@@ -569,13 +573,13 @@ impl RerunSink {
         let white = rerun::Color::from_rgb(255, 255, 255);
         self.rec
             .log(
-                paths::SLICE_ARROWS,
+                entities::SLICE_ARROWS,
                 &rerun::Arrows2D::from_vectors(v2).with_origins(o2).with_colors([white]).with_radii([0.3]),
             )
             .map_err(rr)?;
         self.rec
             .log(
-                paths::WORLD_SLICE_ARROWS,
+                entities::WORLD_SLICE_ARROWS,
                 &rerun::Arrows3D::from_vectors(v3).with_origins(o3).with_colors([white]).with_radii([0.01]),
             )
             .map_err(rr)
@@ -591,17 +595,17 @@ impl RerunSink {
         pairs: &[crate::diagnostics::PairScalars],
     ) -> Result<()> {
         if self.capsules_seen.is_empty() && !s.is_empty() {
-            for (name, unit, what) in paths::MEMBRANE_SOLVER_SERIES {
+            for (name, unit, what) in names::MEMBRANE_SOLVER_SERIES {
                 style_series(&self.rec, name, unit, what, None)?;
             }
         }
-        for ((name, _, _), v) in paths::MEMBRANE_SOLVER_SERIES.iter().zip(membrane) {
+        for ((name, _, _), v) in names::MEMBRANE_SOLVER_SERIES.iter().zip(membrane) {
             self.push(name, step, t, v)?;
         }
         for c in s {
             self.begin_capsule(c.id)?;
-            for ((suffix, _, _), v) in paths::CAPSULE_SERIES.iter().zip(paths::capsule_values(c)) {
-                let name = paths::capsule_series(c.id, suffix);
+            for ((suffix, _, _), v) in names::CAPSULE_SERIES.iter().zip(values::capsule_values(c)) {
+                let name = names::capsule_series(c.id, suffix);
                 if !self.marked.contains(&c.id) && PASSAGE_INPUTS.contains(suffix) {
                     let e = self.history.series.entry(name.clone()).or_default();
                     e.t.push(t);
@@ -612,10 +616,10 @@ impl RerunSink {
             }
         }
         for p in pairs {
-            let (name, gap) = (paths::pair_series(p.i), paths::pair_gap_series(p.i));
+            let (name, gap) = (names::pair_series(p.i), names::pair_gap_series(p.i));
             if !self.pairs_seen.contains(&p.i) {
                 self.pairs_seen.push(p.i);
-                for (n, (_, unit, what)) in [(&name, paths::PAIR_SERIES), (&gap, paths::PAIR_GAP_SERIES)] {
+                for (n, (_, unit, what)) in [(&name, names::PAIR_SERIES), (&gap, names::PAIR_GAP_SERIES)] {
                     style_series(&self.rec, n, unit, what, Some(capsule_color(p.i)))?;
                 }
             }
@@ -632,7 +636,7 @@ impl RerunSink {
     pub fn capsule_removed(&mut self, step: u64, t: f64, id: usize) -> Result<()> {
         self.time(step, t);
         self.tracks.remove(&id);
-        self.rec.log(paths::capsule_root(id), &rerun::Clear::recursive()).map_err(rr)?;
+        self.rec.log(entities::capsule_root(id), &rerun::Clear::recursive()).map_err(rr)?;
         self.mark_from_history(id)
     }
 
@@ -645,13 +649,12 @@ impl RerunSink {
         if let Ok(p) = crate::analysis::passage::passage(log, id, None) {
             mark_passage(&self.rec, log, &p)?;
             let lead = crate::analysis::passage::EQ_LEAD;
-            let start = log.get(&paths::capsule_series(id, "speed")).ok().and_then(|s| s.t.first().copied());
+            let start = log.capsule(id, capsule::SPEED).ok().and_then(|s| s.t.first().copied());
             let a = (p.t0 - lead).max(start.unwrap_or(0.0));
             self.passage_window.get_or_insert([a, p.t0 + crate::analysis::passage::OVERSHOOT_WINDOW]);
         }
         // keep the other capsules' history only
-        let prefix = format!("capsule/{id}/");
-        self.history.series.retain(|k, _| !k.starts_with(&prefix));
+        self.history.series.retain(|k, _| names::parse_capsule(k).is_none_or(|(i, _)| i != id));
         Ok(())
     }
 
@@ -661,8 +664,8 @@ impl RerunSink {
             return Ok(());
         }
         self.capsules_seen.push(id);
-        for (suffix, unit, what) in paths::CAPSULE_SERIES {
-            style_series(&self.rec, &paths::capsule_series(id, suffix), unit, what, Some(capsule_color(id)))?;
+        for (suffix, unit, what) in names::CAPSULE_SERIES {
+            style_series(&self.rec, &names::capsule_series(id, suffix), unit, what, Some(capsule_color(id)))?;
         }
         style_markers(&self.rec, id)?;
         if self.capsules_seen.len() == 1 {
@@ -674,7 +677,7 @@ impl RerunSink {
                  with the capsule number; lines: the centroid tracks (one colour per capsule, as in the time \
                  series). Plane z = 0: the speed slice (see Slice colours). Walls translucent."
             );
-            self.rec.log_static(paths::MESH_LEGEND, &rerun::TextDocument::new(legend)).map_err(rr)?;
+            self.rec.log_static(entities::MESH_LEGEND, &rerun::TextDocument::new(legend)).map_err(rr)?;
         }
         Ok(())
     }
@@ -683,7 +686,7 @@ impl RerunSink {
     /// (optionally) normals; the centroid as a labelled point; the track's last block.
     pub fn mesh(&mut self, step: u64, t: f64, f: &crate::sim::observe::MeshFrame<'_>) -> Result<()> {
         self.begin_capsule(f.id)?;
-        let path = paths::capsule_mesh(f.id);
+        let path = entities::capsule_mesh(f.id);
         if !self.tracks.contains_key(&f.id) {
             let tri: Vec<[u32; 3]> = f.triangles.iter().map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect();
             self.rec.log_static(path.as_str(), &Mesh3D::update_fields().with_triangle_indices(tri)).map_err(rr)?;
@@ -700,7 +703,7 @@ impl RerunSink {
         let c = [f.centroid[0] as f32, f.centroid[1] as f32, f.centroid[2] as f32];
         self.rec
             .log(
-                paths::capsule_centroid(f.id),
+                entities::capsule_centroid(f.id),
                 &rerun::Points3D::new([c])
                     .with_radii([0.06])
                     .with_labels([format!("{}", f.id)])
@@ -765,25 +768,25 @@ impl RerunSink {
 
 /// The capsule series [`crate::analysis::passage::passage`] reads.
 const PASSAGE_INPUTS: [&str; 8] = [
-    "speed",
-    "reduced_area",
-    "centroid_x",
-    "centroid_y",
-    "sigma2_max",
-    "sigma2_mean",
-    "sigma2_mean_tri",
-    "wall_distance",
+    capsule::SPEED,
+    capsule::REDUCED_AREA,
+    capsule::CENTROID_X,
+    capsule::CENTROID_Y,
+    capsule::SIGMA2_MAX,
+    capsule::SIGMA2_MEAN,
+    capsule::SIGMA2_MEAN_TRI,
+    capsule::WALL_DISTANCE,
 ];
 
 /// Static styling of a capsule's passage markers (points, not lines).
 pub fn style_markers(rec: &RecordingStream, id: usize) -> Result<()> {
-    for (name, _, what) in paths::PASSAGE_MARKERS {
+    for (name, _, what) in entities::PASSAGE_MARKERS {
         let s = rerun::SeriesPoints::new()
             .with_names([format!("capsule {id} {}", what.split([':', ' ']).next().unwrap_or(what))])
             .with_colors([capsule_color(id)])
             .with_markers([rerun::components::MarkerShape::Diamond])
             .with_marker_sizes([6.0]);
-        rec.log_static(paths::passage_marker(id, name), &s).map_err(rr)?;
+        rec.log_static(entities::passage_marker(id, name), &s).map_err(rr)?;
     }
     Ok(())
 }
@@ -795,19 +798,19 @@ pub(crate) fn step_at(s: &Series, t: f64) -> i64 {
 }
 
 /// Mark one capsule's passage metrics: a point at each metric's time and value on its series
-/// ([`paths::PASSAGE_MARKERS`]) and the metrics as text (logged at the end of the series).
+/// ([`entities::PASSAGE_MARKERS`]) and the metrics as text (logged at the end of the series).
 pub fn mark_passage(rec: &RecordingStream, log: &Log, p: &Passage) -> Result<()> {
     let id = p.capsule;
-    let speed = log.get(&paths::capsule_series(id, "speed"))?;
+    let speed = log.capsule(id, capsule::SPEED)?;
     let mut marks =
         vec![("v_min", p.t0, p.v_min), ("v_max", p.t0 + p.t_vmax, p.v_max), ("a_max", p.t0 + p.t_amax, p.a_max)];
     if let Some(v) = p.v_eq {
         marks.push(("v_eq", p.t0 - crate::analysis::passage::EQ_LEAD, v));
     }
     for (name, t, v) in marks {
-        rec.set_time_sequence(paths::TIMELINE_STEP, step_at(speed, t));
-        rec.set_duration_secs(paths::TIMELINE_SIM, t);
-        rec.log(paths::passage_marker(id, name), &rerun::Scalars::single(v)).map_err(rr)?;
+        rec.set_time_sequence(entities::TIMELINE_STEP, step_at(speed, t));
+        rec.set_duration_secs(entities::TIMELINE_SIM, t);
+        rec.log(entities::passage_marker(id, name), &rerun::Scalars::single(v)).map_err(rr)?;
     }
     let o = |v: Option<f64>| v.map_or_else(|| "— (released after t0 − 5)".to_string(), |v| format!("{v:.4}"));
     let text = format!(
@@ -829,8 +832,8 @@ pub fn mark_passage(rec: &RecordingStream, log: &Log, p: &Passage) -> Result<()>
         p.sigma2_max_peak,
         p.wall_distance_min
     );
-    rec.set_time_sequence(paths::TIMELINE_STEP, step_at(speed, p.t0));
-    rec.set_duration_secs(paths::TIMELINE_SIM, p.t0);
+    rec.set_time_sequence(entities::TIMELINE_STEP, step_at(speed, p.t0));
+    rec.set_duration_secs(entities::TIMELINE_SIM, p.t0);
     let line = format!(
         "capsule {id}: t0 = {:.3}, Vmin = {:.4} (Vmin/Veq {}), Vmax = {:.4} at t0 + {:.2} (Vmax/Veq {}), Amax = {:.4} at t0 + {:.2}, σ2 peak {:.3} Gs",
         p.t0,
@@ -843,11 +846,11 @@ pub fn mark_passage(rec: &RecordingStream, log: &Log, p: &Passage) -> Result<()>
         p.t_amax,
         p.sigma2_max_peak
     );
-    rec.log(paths::PASSAGE_LOG, &rerun::TextLog::new(line)).map_err(rr)?;
+    rec.log(entities::PASSAGE_LOG, &rerun::TextLog::new(line)).map_err(rr)?;
     let (t_last, s_last) = (speed.t.last().copied().unwrap_or(p.t0), speed.step.last().copied().unwrap_or(0));
-    rec.set_time_sequence(paths::TIMELINE_STEP, s_last as i64);
-    rec.set_duration_secs(paths::TIMELINE_SIM, t_last);
-    rec.log(paths::capsule_passage(id), &rerun::TextDocument::from_markdown(text)).map_err(rr)
+    rec.set_time_sequence(entities::TIMELINE_STEP, s_last as i64);
+    rec.set_duration_secs(entities::TIMELINE_SIM, t_last);
+    rec.log(entities::capsule_passage(id), &rerun::TextDocument::from_markdown(text)).map_err(rr)
 }
 
 /// Open a recording stream to `target` with `blueprint` as its default layout; `true` when live.
@@ -881,7 +884,7 @@ pub fn log_walls(rec: &RecordingStream, geo: &Geometry) -> Result<()> {
         tri.push([b, b + 2, b + 3]);
     }
     rec.log_static(
-        paths::WALLS,
+        entities::WALLS,
         &Mesh3D::new(pos)
             .with_triangle_indices(tri)
             .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(170, 180, 200, 50)),
@@ -914,7 +917,7 @@ pub fn style_series(
     rec.log_static(name, &s).map_err(rr)
 }
 
-/// A centroid track cut into blocks of [`paths::TRACK_BLOCK`] segments: each new point re-logs
+/// A centroid track cut into blocks of [`TRACK_BLOCK`] segments: each new point re-logs
 /// only the last block, so the recording grows linearly with the number of points.
 #[derive(Default)]
 pub struct Track {
@@ -927,8 +930,8 @@ impl Track {
     pub fn push(&mut self, rec: &RecordingStream, id: usize, c: [f32; 3]) -> Result<()> {
         // point n closes segment n − 1, which belongs to block (n − 1) / TRACK_BLOCK
         let n = self.points;
-        let k = n.saturating_sub(1) / paths::TRACK_BLOCK;
-        if n > 1 && (n - 1).is_multiple_of(paths::TRACK_BLOCK) {
+        let k = n.saturating_sub(1) / TRACK_BLOCK;
+        if n > 1 && (n - 1).is_multiple_of(TRACK_BLOCK) {
             // a new block starts where the last one ended
             let last = self.block.last().copied();
             self.block.clear();
@@ -937,7 +940,7 @@ impl Track {
         self.block.push(c);
         self.points += 1;
         let strip = rerun::LineStrips3D::new([self.block.clone()]).with_radii([0.02]).with_colors([capsule_color(id)]);
-        rec.log(paths::capsule_track(id, k), &strip).map_err(rr)
+        rec.log(entities::capsule_track(id, k), &strip).map_err(rr)
     }
 }
 
@@ -1013,7 +1016,7 @@ mod tests {
     fn track_blocks_partition_the_path() {
         let (rec, storage) = RecordingStreamBuilder::new("t").memory().unwrap();
         let mut t = Track::default();
-        let n = 3 * paths::TRACK_BLOCK + 5;
+        let n = 3 * TRACK_BLOCK + 5;
         for i in 0..n {
             t.push(&rec, 0, [i as f32, 0.0, 0.0]).unwrap();
         }
@@ -1031,7 +1034,7 @@ mod tests {
         assert_eq!(last.len(), 4);
         let mut all: Vec<f32> = Vec::new();
         for (k, pts) in last.values().enumerate() {
-            assert!(pts.len() <= paths::TRACK_BLOCK + 1);
+            assert!(pts.len() <= TRACK_BLOCK + 1);
             if k > 0 {
                 assert_eq!(all.last(), pts.first(), "block {k} starts where block {} ended", k - 1);
             }

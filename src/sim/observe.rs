@@ -30,8 +30,8 @@ pub trait Observer {
     fn slice(&mut self, _step: u64, _t: f64, _plane: &MidPlane) -> Result<()> {
         Ok(())
     }
-    /// Per-capsule scalars, the membrane solver series ([`crate::record::paths::MEMBRANE_SOLVER_SERIES`]) and
-    /// the interspacing (i, d) of each neighbour pair ([`crate::record::paths::PAIR_SERIES`]).
+    /// Per-capsule scalars, the membrane solver series ([`crate::log::names::MEMBRANE_SOLVER_SERIES`]) and
+    /// the interspacing (i, d) of each neighbour pair ([`crate::log::names::PAIR_SERIES`]).
     fn capsules(
         &mut self,
         _step: u64,

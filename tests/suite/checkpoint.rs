@@ -10,8 +10,8 @@
 //! * after SIGKILL the MCAP log and the .rrd read back up to the last flush.
 
 use crate::common;
-use capsule_view::analysis::replay;
-use capsule_view::scalar_log::{read_prefix, RawMessage};
+use capsule_view::log as run_log;
+use capsule_view::log::format::{read_prefix, RawMessage};
 use capsule_view::sim::observe::SimState;
 use capsule_view::sim::Simulation;
 use std::path::{Path, PathBuf};
@@ -171,7 +171,7 @@ fn ctrl_c_then_resume_reproduces_the_uninterrupted_log() {
     let stages = printed.lines().find(|l| l.trim_start().starts_with("time by stage")).unwrap_or_default();
     assert!(stages.contains("fluid projection") && stages.contains('%'), "{printed}");
     // the interrupted run's log is closed properly (not cut)
-    let part = replay::read(dir.join("b.mcap")).unwrap();
+    let part = run_log::read(dir.join("b.mcap")).unwrap();
     assert!(!part.truncated);
 
     // continue it: the new log holds the first part's messages and the rest
@@ -246,7 +246,7 @@ fn hard_kill_leaves_readable_recordings() {
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), None, "killed by a signal (did the run end before it?)");
     // the MCAP: every message up to the last flushed chunk, steps contiguous from 0
-    let log = replay::read(dir.join("k.mcap")).unwrap();
+    let log = run_log::read(dir.join("k.mcap")).unwrap();
     let steps = &log.series["solver/dt"].step;
     assert!(steps.len() > 5, "{} steps in the log", steps.len());
     assert!(steps.windows(2).all(|w| w[1] == w[0] + 1), "contiguous steps");

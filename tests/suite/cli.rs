@@ -3,8 +3,9 @@
 //! decodes with the expected entities; every case in cases/ passes `check`; invalid cases are
 //! rejected with the field named and no panic.
 
-use capsule_view::analysis::replay;
-use capsule_view::record::paths;
+use capsule_view::log as run_log;
+use capsule_view::log::names;
+use capsule_view::record::entities;
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 use std::collections::BTreeMap;
@@ -58,9 +59,9 @@ fn smoke_run_records_and_replays() {
     run_smoke(&rrd, &mcap);
 
     // --- MCAP replay: physics, not bytes
-    let log = replay::read(&mcap).unwrap();
+    let log = run_log::read(&mcap).unwrap();
     assert_eq!(log.metadata.get("case").map(String::as_str), Some("smoke"));
-    for (name, _, _) in paths::FLUID_SERIES {
+    for (name, _, _) in names::FLUID_SERIES {
         assert!(log.series.contains_key(name), "missing series {name}");
     }
     let qin = log.get("fluid/flow_rate_in").unwrap();
@@ -96,14 +97,14 @@ fn smoke_run_records_and_replays() {
                 let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
                 let path = chunk.entity_path().to_string();
                 *rows.entry(path.clone()).or_default() += chunk.num_rows();
-                if path == format!("/{}", paths::WALLS) {
+                if path == format!("/{}", entities::WALLS) {
                     assert!(chunk.is_static());
                     let c = rerun::Mesh3D::descriptor_triangle_indices().component;
                     for b in chunk.iter_component::<rerun::components::TriangleIndices>(c) {
                         walls_triangles += b.len();
                     }
                 }
-                if path == format!("/{}", paths::SLICE_SPEED) {
+                if path == format!("/{}", entities::SLICE_SPEED) {
                     let c = rerun::DepthImage::descriptor_buffer().component;
                     for b in chunk.iter_component::<rerun::components::ImageBuffer>(c) {
                         for img in b.iter() {
@@ -129,7 +130,7 @@ fn smoke_run_records_and_replays() {
     run_smoke(&rrd2, &mcap2);
     // the logs hold the same series and run metadata bit for bit (only the end-of-run stage
     // profile, wall times, differs)
-    let (l1, l2) = (replay::read(&mcap).unwrap(), replay::read(&mcap2).unwrap());
+    let (l1, l2) = (run_log::read(&mcap).unwrap(), run_log::read(&mcap2).unwrap());
     assert_eq!(l1.metadata, l2.metadata);
     assert_eq!(l1.series.keys().collect::<Vec<_>>(), l2.series.keys().collect::<Vec<_>>());
     for (k, s) in &l1.series {
@@ -217,7 +218,7 @@ fn set_overrides_any_field_and_the_log_records_it() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let m = replay::read(&mcap).unwrap().metadata;
+    let m = run_log::read(&mcap).unwrap().metadata;
     assert_eq!(m.get("mesh_mobility").map(String::as_str), Some("0.07"));
     assert_eq!(m.get("bending_stencil").map(String::as_str), Some("one-ring"));
     assert_eq!(m.get("volume_correction").map(String::as_str), Some("true"));
@@ -248,7 +249,7 @@ fn unreachable_live_viewer_warns_and_the_run_goes_on() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("warning:") && err.contains("viewer"), "no warning: {err}");
-    let log = replay::read(&mcap).unwrap();
+    let log = run_log::read(&mcap).unwrap();
     assert!((log.get("fluid/max_speed").unwrap().t.last().unwrap() - 0.5).abs() < 1e-9);
 
     // --spawn with no viewer executable on PATH: warning at once, MCAP complete, exit 0
@@ -263,7 +264,7 @@ fn unreachable_live_viewer_warns_and_the_run_goes_on() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("warning: no Rerun viewer"), "{err}");
-    assert!(replay::read(&mcap).unwrap().get("fluid/max_speed").is_ok());
+    assert!(run_log::read(&mcap).unwrap().get("fluid/max_speed").is_ok());
 }
 
 #[test]
@@ -327,7 +328,7 @@ fn sweep_runs_skips_and_emits_slurm() {
     assert_eq!(s1.matches("complete — EndTime").count(), 2, "{s1}");
     for n in ["sweep_ca0.1_a", "sweep_ca0.1_b"] {
         assert!(out_dir.join(format!("{n}.done")).is_file());
-        let log = replay::read(out_dir.join(format!("{n}.mcap"))).unwrap();
+        let log = run_log::read(out_dir.join(format!("{n}.mcap"))).unwrap();
         assert!(!log.truncated && log.get("solver/dt").unwrap().v.len() > 3);
         assert!(out_dir.join(format!("{n}.rrd")).is_file() && out_dir.join(format!("{n}.log")).is_file());
     }
@@ -382,7 +383,7 @@ fn sweep_resumes_from_checkpoints_and_records_stops() {
         .output()
         .unwrap();
     assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
-    let part = replay::read(file("sweep_resume_a", "mcap")).unwrap();
+    let part = run_log::read(file("sweep_resume_a", "mcap")).unwrap();
     let part_dt = part.get("solver/dt").unwrap().clone();
     let results = tmp("resume_results");
     let go = || {
@@ -405,7 +406,7 @@ fn sweep_resumes_from_checkpoints_and_records_stops() {
     let row_b = s.lines().find(|l| l.starts_with("| sweep_stop_b |")).unwrap_or_else(|| panic!("{s}"));
     assert!(row_b.contains("stopped — ") && row_b.contains("speed"), "{row_b}");
     // the whole run's log: the first part's samples, then the rest up to t_end
-    let whole = replay::read(file("sweep_resume_a", "mcap")).unwrap();
+    let whole = run_log::read(file("sweep_resume_a", "mcap")).unwrap();
     assert!(!whole.truncated);
     let dt = whole.get("solver/dt").unwrap();
     assert_eq!(dt.t[..part_dt.t.len()], part_dt.t[..], "the first part's samples come first");
@@ -429,10 +430,10 @@ fn sweep_resumes_from_checkpoints_and_records_stops() {
     );
     // the committed results: compact logs (capsule series and Δt, no fluid diagnostics) and the
     // markers
-    let compact = replay::read(results.join("sweep_stop_b.mcap")).unwrap();
+    let compact = run_log::read(results.join("sweep_stop_b.mcap")).unwrap();
     assert!(compact.get("capsule/0/speed").is_ok() && compact.get("solver/capsules").is_ok());
     assert!(compact.metadata.get("case").is_some_and(|c| c == "sweep_stop_b"));
-    let compact_a = replay::read(results.join("sweep_resume_a.mcap")).unwrap();
+    let compact_a = run_log::read(results.join("sweep_resume_a.mcap")).unwrap();
     assert_eq!(compact_a.get("solver/dt").unwrap().t, dt.t, "the compact log keeps every Δt sample");
     assert!(whole.get("fluid/max_speed").is_ok() && compact_a.get("fluid/max_speed").is_err());
     assert!(std::fs::read_to_string(results.join("sweep_resume_a.done")).unwrap().starts_with("outcome: complete"));

@@ -4,9 +4,10 @@
 
 use crate::common;
 
-use capsule_view::analysis::passage::{capsule_ids, passage};
-use capsule_view::analysis::{replay, report};
-use capsule_view::record::mcap_sink::McapSink;
+use capsule_view::analysis::passage::passage;
+use capsule_view::analysis::report;
+use capsule_view::log as run_log;
+use capsule_view::log::McapSink;
 use capsule_view::record::Recorders;
 use capsule_view::scene::W;
 use capsule_view::sim::{Simulation, StopReason, OUTLET_REMOVAL};
@@ -46,7 +47,7 @@ count = {count}
 }
 
 /// Run a case with an MCAP sink only, replay the log.
-fn run_to_mcap(text: &str) -> (replay::Log, StopReason, Simulation) {
+fn run_to_mcap(text: &str) -> (run_log::Log, StopReason, Simulation) {
     let case = common::case(text);
     let dir = std::env::temp_dir().join(format!("cv_corner_capsule_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -57,7 +58,7 @@ fn run_to_mcap(text: &str) -> (replay::Log, StopReason, Simulation) {
     let mut sim = Simulation::from_case(&case).unwrap();
     let summary = sim.run(&mut rec, &mut |_| {}).unwrap();
     rec.finish().unwrap();
-    let log = replay::read(&path).unwrap();
+    let log = run_log::read(&path).unwrap();
     std::fs::remove_file(&path).ok();
     (log, summary.stop, sim)
 }
@@ -75,7 +76,7 @@ fn run_to_mcap(text: &str) -> (replay::Log, StopReason, Simulation) {
 fn single_capsule_passage_as_the_study_describes() {
     let (log, stop, _) = run_to_mcap(&corner_case("corner_single_ci", 50.0, 0.15, 12.0, 12.0, 1, 0.0));
     assert_eq!(stop, StopReason::AllExited, "the run ends when the capsule has left");
-    assert_eq!(capsule_ids(&log), vec![0]);
+    assert_eq!(log.capsule_ids(), vec![0]);
     let p = passage(&log, 0, None).unwrap();
     println!("{p:#?}");
     let veq = p.v_eq.expect("Veq: released more than 5 a/U0 before Vmin");
@@ -131,7 +132,7 @@ fn pair_release_and_outlet_removal() {
     let dc = 4.0;
     let (log, stop, sim) = run_to_mcap(&corner_case("corner_pair_ci", 50.0, 0.15, dc, 6.0, 2, 0.5));
     assert_eq!(stop, StopReason::AllExited);
-    assert_eq!(capsule_ids(&log), vec![0, 1]);
+    assert_eq!(log.capsule_ids(), vec![0, 1]);
     let y_release = -W / 2.0 - dc;
     let (c0x, c0y) = (log.get("capsule/0/centroid_x").unwrap(), log.get("capsule/0/centroid_y").unwrap());
     let c1y = log.get("capsule/1/centroid_y").unwrap();

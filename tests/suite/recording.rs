@@ -7,11 +7,12 @@
 //! and entity path is listed in docs/recording.md.
 
 use capsule_view::analysis::passage::passage;
-use capsule_view::analysis::replay;
 use capsule_view::case::Case;
 use capsule_view::diagnostics::slice_size;
-use capsule_view::record::paths;
+use capsule_view::log as run_log;
+use capsule_view::log::names;
 use capsule_view::record::rerun_sink::viridis;
+use capsule_view::record::{entities, rerun_sink};
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 use std::collections::BTreeMap;
@@ -110,12 +111,12 @@ fn viridis_distance(c: [u8; 4]) -> f64 {
 fn capsule_run_recording_has_every_entity() {
     let r = run();
     let rrd = Rrd::read(&r.rrd);
-    let log = replay::read(&r.mcap).unwrap();
+    let log = run_log::read(&r.mcap).unwrap();
     let case = Case::load("cases/smoke_capsule.toml").unwrap();
     assert!(rrd.blueprint, "no default blueprint in the recording");
 
     // --- membrane mesh: level 3 icosphere, topology static once, frames every 0.25 a/U0
-    let mesh = paths::capsule_mesh(0);
+    let mesh = entities::capsule_mesh(0);
     let tri = rrd.rows::<rerun::components::TriangleIndices>(&mesh, rerun::Mesh3D::descriptor_triangle_indices());
     assert_eq!(tri.len(), 1, "triangle indices logged once");
     assert_eq!(tri[0].len(), 1280);
@@ -143,33 +144,34 @@ fn capsule_run_recording_has_every_entity() {
     assert!(distinct.len() > 50, "σ2 colours barely vary: {} distinct", distinct.len());
 
     // --- centroid and track blocks (no whole-path re-logging)
-    let labels = rrd.rows::<rerun::components::Text>(&paths::capsule_centroid(0), rerun::Points3D::descriptor_labels());
+    let labels =
+        rrd.rows::<rerun::components::Text>(&entities::capsule_centroid(0), rerun::Points3D::descriptor_labels());
     assert_eq!(labels.len(), pos.len());
     assert!(labels.iter().all(|l| l.len() == 1 && l[0].as_str() == "0"));
-    let blocks = (pos.len() - 1).div_ceil(paths::TRACK_BLOCK);
+    let blocks = (pos.len() - 1).div_ceil(rerun_sink::TRACK_BLOCK);
     let mut points = 0;
     for k in 0..blocks {
         let strips = rrd.rows::<rerun::components::LineStrip3D>(
-            &paths::capsule_track(0, k),
+            &entities::capsule_track(0, k),
             rerun::LineStrips3D::descriptor_strips(),
         );
         let last = strips.last().unwrap();
-        assert!(last[0].0.len() <= paths::TRACK_BLOCK + 1);
+        assert!(last[0].0.len() <= rerun_sink::TRACK_BLOCK + 1);
         points += last[0].0.len() - usize::from(k > 0);
         // each block's rows grow by one point
-        assert!(strips.len() <= paths::TRACK_BLOCK + 1);
+        assert!(strips.len() <= rerun_sink::TRACK_BLOCK + 1);
     }
     assert_eq!(points, pos.len(), "the track blocks hold every centroid");
-    assert!(!rrd.chunks.contains_key(&format!("/{}", paths::capsule_track(0, blocks))));
+    assert!(!rrd.chunks.contains_key(&format!("/{}", entities::capsule_track(0, blocks))));
 
     // --- slices: 2D image of the grid's size, grid maps covering the fluid, arrows
     let geo = case.resolve().unwrap().geometry;
     let (w, h) = slice_size(&geo);
-    let fmt = rrd.rows::<rerun::components::ImageFormat>(paths::SLICE_SPEED, rerun::DepthImage::descriptor_format());
+    let fmt = rrd.rows::<rerun::components::ImageFormat>(entities::SLICE_SPEED, rerun::DepthImage::descriptor_format());
     let slices = (t_last / case.output.slice_interval).floor() as usize + 1;
     assert!(fmt.len() == slices || fmt.len() == slices + 1, "{} slices", fmt.len());
     assert!(fmt.iter().all(|f| f[0].width == w as u32 && f[0].height == h as u32));
-    let buf = rrd.rows::<rerun::components::ImageBuffer>(paths::SLICE_SPEED, rerun::DepthImage::descriptor_buffer());
+    let buf = rrd.rows::<rerun::components::ImageBuffer>(entities::SLICE_SPEED, rerun::DepthImage::descriptor_buffer());
     let image = |k: usize| -> Vec<f32> {
         let raw: &[u8] = &buf[k][0].0;
         raw.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
@@ -187,7 +189,7 @@ fn capsule_run_recording_has_every_entity() {
     // the corner's two arms: two grid maps whose cells add up to the fluid pixels
     let mut cells = 0;
     for k in 0..2 {
-        let p = format!("{}/{k}", paths::WORLD_SLICE);
+        let p = format!("{}/{k}", entities::WORLD_SLICE);
         let f = rrd.rows::<rerun::components::ImageFormat>(&p, rerun::GridMap::descriptor_format());
         assert_eq!(f.len(), fmt.len());
         cells += (f[0][0].width * f[0][0].height) as usize;
@@ -195,15 +197,15 @@ fn capsule_run_recording_has_every_entity() {
         assert!((size[0][0].0 .0 as f64 - geo.h).abs() < 1e-6);
     }
     assert_eq!(cells, fluid);
-    assert!(!rrd.chunks.contains_key(&format!("/{}/2", paths::WORLD_SLICE)));
+    assert!(!rrd.chunks.contains_key(&format!("/{}/2", entities::WORLD_SLICE)));
     // the optional fields: images of the same size, pressure falling along the flow
-    for path in [paths::SLICE_PRESSURE, paths::SLICE_VORTICITY] {
+    for path in [entities::SLICE_PRESSURE, entities::SLICE_VORTICITY] {
         let f = rrd.rows::<rerun::components::ImageFormat>(path, rerun::DepthImage::descriptor_format());
         assert_eq!(f.len(), fmt.len(), "{path}");
         assert!(f.iter().all(|f| f[0].width == w as u32 && f[0].height == h as u32));
     }
     let pbuf =
-        rrd.rows::<rerun::components::ImageBuffer>(paths::SLICE_PRESSURE, rerun::DepthImage::descriptor_buffer());
+        rrd.rows::<rerun::components::ImageBuffer>(entities::SLICE_PRESSURE, rerun::DepthImage::descriptor_buffer());
     let raw: &[u8] = &pbuf[1][0].0;
     let pressure: Vec<f32> = raw.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
     // along the primary arm's centre column, rows j = 0 (inlet) … the corner entrance
@@ -213,33 +215,34 @@ fn capsule_run_recording_has_every_entity() {
     println!("pressure along the primary arm (inlet → corner) at t = 0.5: {along:?}");
     assert!(along.iter().all(|p| p.is_finite()));
     assert!(along[0] > along[arm_rows - 1] + 5.0, "pressure must fall along the arm: {along:?}");
-    let arrows = rrd.rows::<rerun::components::Vector2D>(paths::SLICE_ARROWS, rerun::Arrows2D::descriptor_vectors());
+    let arrows = rrd.rows::<rerun::components::Vector2D>(entities::SLICE_ARROWS, rerun::Arrows2D::descriptor_vectors());
     assert_eq!(arrows.len(), fmt.len());
     let k = (case.output.slice_arrows / geo.h).round() as usize;
     assert!(arrows[0].len() * k * k <= fluid && arrows[0].len() * k * k * 2 >= fluid, "{} arrows", arrows[0].len());
     assert_eq!(
-        rrd.rows::<rerun::components::Vector3D>(paths::WORLD_SLICE_ARROWS, rerun::Arrows3D::descriptor_vectors()).len(),
+        rrd.rows::<rerun::components::Vector3D>(entities::WORLD_SLICE_ARROWS, rerun::Arrows3D::descriptor_vectors())
+            .len(),
         fmt.len()
     );
-    assert!(rrd.get(paths::SLICE_SOLID).iter().all(|c| c.is_static()));
+    assert!(rrd.get(entities::SLICE_SOLID).iter().all(|c| c.is_static()));
 
     // --- scalar series equal to the MCAP's, passage markers equal to its metrics
     for name in ["capsule/0/speed", "capsule/0/reduced_area", "capsule/0/sigma2_max", "fluid/max_speed", "solver/dt"] {
         assert_eq!(rrd.scalars(name), log.get(name).unwrap().v, "{name}");
     }
     let p = passage(&log, 0, None).unwrap();
-    assert_eq!(rrd.scalars(&paths::passage_marker(0, "v_min")), vec![p.v_min]);
-    assert_eq!(rrd.scalars(&paths::passage_marker(0, "v_max")), vec![p.v_max]);
-    assert_eq!(rrd.scalars(&paths::passage_marker(0, "a_max")), vec![p.a_max]);
+    assert_eq!(rrd.scalars(&entities::passage_marker(0, "v_min")), vec![p.v_min]);
+    assert_eq!(rrd.scalars(&entities::passage_marker(0, "v_max")), vec![p.v_max]);
+    assert_eq!(rrd.scalars(&entities::passage_marker(0, "a_max")), vec![p.a_max]);
     // released 4 a before the corner: no t0 − 5, no Veq marker
-    assert!(p.v_eq.is_none() && rrd.scalars(&paths::passage_marker(0, "v_eq")).is_empty());
-    let entries = rrd.rows::<rerun::components::Text>(paths::PASSAGE_LOG, rerun::TextLog::descriptor_text());
+    assert!(p.v_eq.is_none() && rrd.scalars(&entities::passage_marker(0, "v_eq")).is_empty());
+    let entries = rrd.rows::<rerun::components::Text>(entities::PASSAGE_LOG, rerun::TextLog::descriptor_text());
     assert_eq!(entries.len(), 1);
     assert!(entries[0][0].as_str().contains(&format!("Vmin = {:.4}", p.v_min)));
     // removed at the outlet: one recursive clear
     assert_eq!(
         rrd.rows::<rerun::components::ClearIsRecursive>(
-            &paths::capsule_root(0),
+            &entities::capsule_root(0),
             rerun::Clear::descriptor_is_recursive()
         )
         .len(),
@@ -278,31 +281,33 @@ fn replayed_log_has_the_series_markers_and_sections() {
     let out = bin().arg("replay").arg(&r.mcap).arg("--save").arg(&out_rrd).output().unwrap();
     assert!(out.status.success(), "replay failed: {}", String::from_utf8_lossy(&out.stderr));
     let rrd = Rrd::read(&out_rrd);
-    let log = replay::read(&r.mcap).unwrap();
+    let log = run_log::read(&r.mcap).unwrap();
     assert!(rrd.blueprint);
     for (name, s) in &log.series {
         assert_eq!(rrd.scalars(name), s.v, "{name}");
     }
     let p = passage(&log, 0, None).unwrap();
-    assert_eq!(rrd.scalars(&paths::passage_marker(0, "v_min")), vec![p.v_min]);
-    assert_eq!(rrd.scalars(&paths::passage_marker(0, "a_max")), vec![p.a_max]);
+    assert_eq!(rrd.scalars(&entities::passage_marker(0, "v_min")), vec![p.v_min]);
+    assert_eq!(rrd.scalars(&entities::passage_marker(0, "a_max")), vec![p.a_max]);
     // one section per mesh frame of the run, on z = 0, with the MCAP's segments
-    let outline = &log.arrays[&paths::capsule_series(0, paths::OUTLINE_SERIES.0)];
-    let strips = rrd
-        .rows::<rerun::components::LineStrip3D>(&paths::capsule_outline(0), rerun::LineStrips3D::descriptor_strips());
+    let outline = &log.arrays[&names::capsule_series(0, names::OUTLINE_SERIES.0)];
+    let strips = rrd.rows::<rerun::components::LineStrip3D>(
+        &entities::capsule_outline(0),
+        rerun::LineStrips3D::descriptor_strips(),
+    );
     assert_eq!(strips.len(), outline.len());
     for (s, (_, v)) in strips.iter().zip(outline) {
         assert_eq!(s.len() * 4, v.len());
         assert!(s.iter().all(|seg| seg.0.iter().all(|q| q.z() == 0.0)));
     }
     assert_eq!(
-        rrd.rows::<rerun::components::Text>(&paths::capsule_centroid(0), rerun::Points3D::descriptor_labels()).len(),
+        rrd.rows::<rerun::components::Text>(&entities::capsule_centroid(0), rerun::Points3D::descriptor_labels()).len(),
         outline.len()
     );
     let walls =
-        rrd.rows::<rerun::components::TriangleIndices>(paths::WALLS, rerun::Mesh3D::descriptor_triangle_indices());
+        rrd.rows::<rerun::components::TriangleIndices>(entities::WALLS, rerun::Mesh3D::descriptor_triangle_indices());
     assert!(walls.len() == 1 && walls[0].len() >= 12);
-    assert!(rrd.chunks.contains_key(&format!("/{}", paths::capsule_track(0, 0))));
+    assert!(rrd.chunks.contains_key(&format!("/{}", entities::capsule_track(0, 0))));
     let doc = std::fs::read_to_string("docs/recording.md").unwrap();
     for path in rrd.chunks.keys() {
         let generic = generic_path(path);
@@ -355,7 +360,7 @@ fn mcap_log_is_valid_and_documented() {
 
     // the stage profile written at the end of the run
     let doc = std::fs::read_to_string("docs/recording.md").unwrap();
-    let log = replay::read(&r.mcap).unwrap();
+    let log = run_log::read(&r.mcap).unwrap();
     let secs = |k: &str| log.profile.get(k).and_then(|v| v.parse::<f64>().ok()).unwrap_or(-1.0);
     for stage in [
         "interpolation",

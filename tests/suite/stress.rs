@@ -5,7 +5,7 @@
 //! .rrd decodes with the membrane and the series in it, their MCAP logs replay up to the
 //! diagnosed step, and the diagnosis names the capsule and the node, edge or triangle.
 
-use capsule_view::analysis::replay;
+use capsule_view::log as run_log;
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::process::Command;
@@ -74,7 +74,7 @@ fn reduced_stress_matrix_finishes_or_diagnoses() {
         assert!(["node ", "edge ", "triangle "].iter().any(|w| diag.contains(w)), "{diag}");
 
         // the outputs read back as a user reads them
-        let log = replay::read(dir.join(format!("{name}.mcap"))).unwrap();
+        let log = run_log::read(dir.join(format!("{name}.mcap"))).unwrap();
         assert!(!log.truncated);
         let dt = &log.series["solver/dt"];
         assert_eq!(*dt.step.last().unwrap() as u64, last);

@@ -1,5 +1,5 @@
-//! The scalar log's MCAP format, shared by its writer ([`crate::record::mcap_sink`]) and its
-//! readers ([`crate::analysis::replay`], resume, the sweep's compact logs).
+//! The scalar log's MCAP format, shared by its writer ([`crate::log::writer`]) and its
+//! readers ([`crate::log::reader`], resume, the sweep's compact logs).
 //!
 //! One channel per series, topic `/<series name>`, schema `std_msgs/msg/Float64MultiArray`
 //! (schema encoding `ros2msg`, message encoding `cdr`, XCDR1 little-endian, empty layout, one

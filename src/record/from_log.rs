@@ -8,13 +8,15 @@
 //! (`outline_z0`) as line segments on z = 0, the walls rebuilt from the geometry in the
 //! metadata, and the default layout. Membrane meshes and flow slices are not in the log.
 
-use super::paths;
+use super::entities;
 use super::rerun_sink::{self, capsule_color, rr, step_at, style_series, Display, Target, Track};
-use crate::analysis::passage::{capsule_ids, passage};
-use crate::analysis::replay::{Log, Series};
+use crate::analysis::passage::passage;
 use crate::case::Case;
 use crate::diagnostics::SliceFields;
 use crate::error::{Error, Result};
+use crate::log::meta::{Key, GEOMETRY_LENGTHS};
+use crate::log::names::{self, capsule};
+use crate::log::{Log, Series};
 use rerun::RecordingStream;
 use std::time::Duration;
 
@@ -29,40 +31,20 @@ pub struct ReplayStats {
     pub notes: Vec<String>,
 }
 
-/// Unit and meaning of a series name, from [`paths`].
-fn describe(name: &str) -> (&'static str, &'static str) {
-    let all = paths::FLUID_SERIES.iter().chain(paths::MEMBRANE_SOLVER_SERIES.iter());
-    if let Some((_, u, w)) = all.clone().find(|(n, _, _)| *n == name) {
-        return (u, w);
-    }
-    let suffix = name.rsplit('/').next().unwrap_or(name);
-    if name.starts_with("pair/") {
-        let (_, u, w) = if suffix == paths::PAIR_GAP_SERIES.0 { paths::PAIR_GAP_SERIES } else { paths::PAIR_SERIES };
-        return (u, w);
-    }
-    paths::CAPSULE_SERIES.iter().find(|(s, _, _)| *s == suffix).map_or(("", ""), |(_, u, w)| (*u, *w))
-}
-
-/// The capsule id of a `capsule/<id>/…` or pair index of a `pair/<i>/…` name.
-fn owner(name: &str) -> Option<usize> {
-    let rest = name.strip_prefix("capsule/").or_else(|| name.strip_prefix("pair/"))?;
-    rest.split('/').next()?.parse().ok()
-}
-
 /// The case geometry described by the metadata (for the walls), if the log has enough of it.
 fn geometry_case(log: &Log) -> Result<Case> {
-    let m = &log.metadata;
-    let get = |k: &str| m.get(k).ok_or_else(|| Error::Mcap(format!("metadata has no {k:?}")));
-    let mut geo = format!("kind = \"{}\"\nmirror_z = {}\n", get("geometry")?, m.get("mirror_z").map_or("false", |s| s));
-    for k in ["inlet_length", "outlet_length", "length", "gap", "width"] {
-        if let Some(v) = m.get(k) {
-            geo += &format!("{k} = {v}\n");
+    let get = |k: Key| log.meta(k).ok_or_else(|| Error::Mcap(format!("metadata has no {:?}", k.name())));
+    let mut geo =
+        format!("kind = \"{}\"\nmirror_z = {}\n", get(Key::Geometry)?, log.meta(Key::MirrorZ).unwrap_or("false"));
+    for k in GEOMETRY_LENGTHS {
+        if let Some(v) = log.meta(k) {
+            geo += &format!("{} = {v}\n", k.name());
         }
     }
     let text = format!(
         "name = \"replay\"\n[physics]\nre = {}\n[geometry]\n{geo}[numerics]\ncells_per_diameter = {}\n[stop]\nt_end = 1.0\n",
-        get("re")?,
-        get("cells_per_diameter")?
+        get(Key::Re)?,
+        get(Key::CellsPerDiameter)?
     );
     Case::parse(&text, "MCAP metadata")
 }
@@ -73,8 +55,8 @@ fn send_series(rec: &RecordingStream, name: &str, s: &Series) -> Result<()> {
     for start in (0..s.v.len()).step_by(BLOCK) {
         let end = (start + BLOCK).min(s.v.len());
         let times = [
-            rerun::TimeColumn::new_sequence(paths::TIMELINE_STEP, s.step[start..end].iter().map(|&k| k as i64)),
-            rerun::TimeColumn::new_duration_secs(paths::TIMELINE_SIM, s.t[start..end].iter().copied()),
+            rerun::TimeColumn::new_sequence(entities::TIMELINE_STEP, s.step[start..end].iter().map(|&k| k as i64)),
+            rerun::TimeColumn::new_duration_secs(entities::TIMELINE_SIM, s.t[start..end].iter().copied()),
         ];
         let cols = rerun::Scalars::new(s.v[start..end].iter().copied()).columns_of_unit_batches().map_err(rr)?;
         rec.send_columns(name, times, cols).map_err(rr)?;
@@ -84,7 +66,7 @@ fn send_series(rec: &RecordingStream, name: &str, s: &Series) -> Result<()> {
 
 /// Replay `log` into a recording at `target`.
 pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
-    let ids = capsule_ids(log);
+    let ids = log.capsule_ids();
     let display = Display {
         speed_range: [0.0, 2.2],
         sigma2_range: [0.0, 1.0],
@@ -95,7 +77,7 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
         normals: false,
         capsules: ids.last().map_or(0, |&i| i + 1),
     };
-    let case = log.metadata.get("case").cloned().unwrap_or_else(|| "log".into());
+    let case = log.meta(Key::Case).unwrap_or("log");
     let (rec, live) = rerun_sink::open_stream(target, &format!("{case}.replay"), rerun_sink::blueprint(&display))?;
     let mut stats = ReplayStats::default();
     let mut text = format!("# {case} (replayed from its MCAP log)\n\n| metadata | value |\n|---|---|\n");
@@ -107,19 +89,15 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
     }
     text += "\nMembrane meshes and flow slices are only in the run's .rrd; this recording has the series, \
              the centroid tracks and the membranes' sections by z = 0.";
-    rec.log_static(paths::CASE_TEXT, &rerun::TextDocument::from_markdown(text)).map_err(rr)?;
+    rec.log_static(entities::CASE_TEXT, &rerun::TextDocument::from_markdown(text)).map_err(rr)?;
     match geometry_case(log) {
         Ok(c) => rerun_sink::log_walls(&rec, &c.geometry())?,
         Err(e) => stats.notes.push(format!("no walls: {e}")),
     }
     // series
     for (name, s) in &log.series {
-        let (unit, what) = describe(name);
-        let color = if name.starts_with("capsule/") || name.starts_with("pair/") {
-            owner(name).map(capsule_color)
-        } else {
-            None
-        };
+        let (unit, what) = names::describe(name);
+        let color = if names::is_per_capsule(name) { names::owner(name).map(capsule_color) } else { None };
         style_series(&rec, name, unit, what, color)?;
         send_series(&rec, name, s)?;
         stats.series += 1;
@@ -129,9 +107,9 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
     let t_last = log.series.values().filter_map(|s| s.t.last().copied()).fold(f64::NEG_INFINITY, f64::max);
     for &id in &ids {
         rerun_sink::style_markers(&rec, id)?;
-        let outline = log.arrays.get(&paths::capsule_series(id, paths::OUTLINE_SERIES.0));
-        let get = |q: &str| log.get(&paths::capsule_series(id, q));
-        let (cx, cy, cz) = (get("centroid_x")?, get("centroid_y")?, get("centroid_z")?);
+        let outline = log.arrays.get(&names::capsule_series(id, names::OUTLINE_SERIES.0));
+        let get = |q: &str| log.get(&names::capsule_series(id, q));
+        let (cx, cy, cz) = (get(capsule::CENTROID_X)?, get(capsule::CENTROID_Y)?, get(capsule::CENTROID_Z)?);
         // frame times: the outline messages (mesh frames), else every 0.25 a/U0 of the series
         let frames: Vec<f64> = match outline {
             Some(o) if !o.is_empty() => o.iter().map(|(t, _)| *t).collect(),
@@ -149,11 +127,11 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
         for (k, &t) in frames.iter().enumerate() {
             let at = |s: &Series| crate::analysis::passage::value_at(s, t);
             let (Some(x), Some(y), Some(z)) = (at(cx), at(cy), at(cz)) else { continue };
-            rec.set_time_sequence(paths::TIMELINE_STEP, step_at(cx, t));
-            rec.set_duration_secs(paths::TIMELINE_SIM, t);
+            rec.set_time_sequence(entities::TIMELINE_STEP, step_at(cx, t));
+            rec.set_duration_secs(entities::TIMELINE_SIM, t);
             let c = [x as f32, y as f32, z as f32];
             rec.log(
-                paths::capsule_centroid(id),
+                entities::capsule_centroid(id),
                 &rerun::Points3D::new([c])
                     .with_radii([0.06])
                     .with_labels([format!("{id}")])
@@ -167,7 +145,7 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
                     .map(|q| [[q[0] as f32, q[1] as f32, 0.0], [q[2] as f32, q[3] as f32, 0.0]])
                     .collect();
                 rec.log(
-                    paths::capsule_outline(id),
+                    entities::capsule_outline(id),
                     &rerun::LineStrips3D::new(segs).with_radii([0.015]).with_colors([capsule_color(id)]),
                 )
                 .map_err(rr)?;
@@ -185,11 +163,11 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
                         Some((*s.t.get(i)?, *s.step.get(i)?))
                     })
                     .fold((t_last, u32::MAX), |a, b| if b.0 < a.0 { b } else { a });
-                rec.set_duration_secs(paths::TIMELINE_SIM, next.0);
+                rec.set_duration_secs(entities::TIMELINE_SIM, next.0);
                 if next.1 != u32::MAX {
-                    rec.set_time_sequence(paths::TIMELINE_STEP, next.1 as i64);
+                    rec.set_time_sequence(entities::TIMELINE_STEP, next.1 as i64);
                 }
-                rec.log(paths::capsule_root(id), &rerun::Clear::recursive()).map_err(rr)?;
+                rec.log(entities::capsule_root(id), &rerun::Clear::recursive()).map_err(rr)?;
             }
         }
         match passage(log, id, None) {

@@ -1,7 +1,7 @@
-//! Writer of the MCAP scalar log (the format: [`crate::scalar_log`]).
+//! Writer of the MCAP scalar log (the format: [`crate::log::format`]).
 
 use crate::error::{Error, Result};
-use crate::scalar_log::{encode_f64ma, mcap_err, RawMessage, F64MA_NAME, F64MA_SCHEMA};
+use crate::log::format::{encode_f64ma, mcap_err, RawMessage, F64MA_NAME, F64MA_SCHEMA};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -29,7 +29,7 @@ impl McapSink {
         let schema =
             writer.add_schema(F64MA_NAME, "ros2msg", F64MA_SCHEMA.as_bytes()).map_err(|e| mcap_err(&path, e))?;
         writer
-            .write_metadata(&mcap::records::Metadata { name: "capsule-view".into(), metadata })
+            .write_metadata(&mcap::records::Metadata { name: super::meta::RUN_RECORD.into(), metadata })
             .map_err(|e| mcap_err(&path, e))?;
         Ok(McapSink { path, writer: Some(writer), schema, channels: BTreeMap::new(), buf: Vec::with_capacity(32) })
     }

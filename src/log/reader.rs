@@ -1,7 +1,8 @@
-//! Read an MCAP scalar log (format: [`crate::scalar_log`]) back into series.
+//! Read an MCAP scalar log (format: [`crate::log::format`]) back into series.
 
 use crate::error::{Error, Result};
-use crate::scalar_log::{decode_f64ma, for_each_message};
+use crate::log::format::{decode_f64ma, for_each_message};
+use crate::log::{meta, names};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -38,6 +39,22 @@ impl Log {
     pub fn get(&self, name: &str) -> Result<&Series> {
         self.series.get(name).ok_or_else(|| Error::Mcap(format!("series {name:?} not in the log")))
     }
+
+    /// Series `capsule/<id>/<suffix>` ([`names::capsule`] holds the suffixes).
+    pub fn capsule(&self, id: usize, suffix: &str) -> Result<&Series> {
+        self.get(&names::capsule_series(id, suffix))
+    }
+
+    /// Ids of the capsules in the log (those with a speed series), ascending.
+    pub fn capsule_ids(&self) -> Vec<usize> {
+        let mut ids: Vec<usize> = self
+            .series
+            .keys()
+            .filter_map(|k| names::parse_capsule(k).and_then(|(id, q)| (q == names::capsule::SPEED).then_some(id)))
+            .collect();
+        ids.sort_unstable();
+        ids
+    }
 }
 
 /// Read the whole log. Works on files without a summary (a run that was cut short) too, since
@@ -69,8 +86,8 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
         let Ok(rec) = rec else { break };
         if let mcap::records::Record::Metadata(md) = rec {
             match md.name.as_str() {
-                "capsule-view" => log.metadata.extend(md.metadata),
-                "capsule-view profile" => log.profile.extend(md.metadata),
+                meta::RUN_RECORD => log.metadata.extend(md.metadata),
+                meta::PROFILE_RECORD => log.profile.extend(md.metadata),
                 _ => {}
             }
         }
@@ -81,7 +98,7 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::mcap_sink::McapSink;
+    use crate::log::McapSink;
 
     /// A log cut anywhere (a run still writing, or killed) reads back up to the cut, flagged as
     /// truncated, and never hangs.
