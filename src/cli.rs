@@ -553,17 +553,17 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Report { mcaps, out } => {
             let runs =
                 mcaps.iter().map(|p| Ok((p.clone(), capsule_view::log::read(p)?))).collect::<Result<Vec<_>>>()?;
-            let (rows, notes) = capsule_view::analysis::report::summarize(&runs);
+            let (rows, notes) = capsule_view::analysis::summary::summarize(&runs);
             for n in &notes {
                 eprintln!("note: {n}");
             }
-            capsule_view::analysis::report::write_summary(&out, &rows)?;
+            capsule_view::analysis::summary::write_summary(&out, &rows)?;
             let plots = capsule_view::analysis::report::write_plots(&out, &runs, &rows)?;
             out!("| run | capsule | Veq | t0 | Vmin/Vref | Vmax/Vref | Amax | t(Amax) − t0 | σ2 max peak | norm. |");
             out!("|---|---|---|---|---|---|---|---|---|---|");
             let o = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{v:.4}"));
             // the legend names: runs of one case told apart (resolution, level, force weighting, file)
-            let labels = capsule_view::analysis::report::run_labels(&runs);
+            let labels = capsule_view::analysis::summary::run_labels(&runs);
             let label = |run: &str| {
                 runs.iter()
                     .position(|(p, _)| p.display().to_string() == run)
@@ -597,7 +597,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             let criteria = steady::Criteria { window, tol_a, tol_v };
             let runs =
                 mcaps.iter().map(|p| Ok((p.clone(), capsule_view::log::read(p)?))).collect::<Result<Vec<_>>>()?;
-            let labels = capsule_view::analysis::report::run_labels(&runs);
+            let labels = capsule_view::analysis::summary::run_labels(&runs);
             out!(
                 "| run | Re | Ca | forces | t end | A (window) | dA/dt | V (window) | dV/dt / V | outcome | settled at | first plateau: t, A, V | Amax (t) | volume drift (uncorrected) | min angle |"
             );

@@ -35,9 +35,12 @@
 //!
 //! Every chart's data is written beside it as `<stem>.csv` ([`super::plots::chart_csv`]).
 
+use super::charts::{
+    emit, file_safe, passage_curve, run_index, time_chart, with_holes, TimeFigure, Written, TIME_FIGURES,
+};
 use super::passage::{gaps, membrane_gaps, min_in, value_at, PairSeries, EQ_LEAD, OVERSHOOT_WINDOW};
-use super::plots::{write_chart, Chart, Curve};
-use super::report::{file_safe, passage_curve, with_holes, Row};
+use super::plots::{Chart, Curve};
+use super::summary::Row;
 use crate::error::{Error, Result};
 use crate::log::meta::Key;
 use crate::log::names::{self, capsule};
@@ -52,95 +55,8 @@ fn distinct(rows: &[&Row], key: impl Fn(&Row) -> Option<f64>) -> Vec<f64> {
     v
 }
 
-/// A figure of a passage series against t − t0.
-pub(crate) struct TimeFigure {
-    pub stem: &'static str,
-    /// The capsule series (`capsule/<id>/<series>`).
-    pub series: &'static str,
-    /// Divided by the row's Veq reference (else plotted as logged).
-    pub by_v_ref: bool,
-    pub title: &'static str,
-    pub y_label: &'static str,
-}
-
-/// The passage figures of the report and of the study's set: speed, reduced area, σ2 max and
-/// mean (the study's fixed-Ca figures use the first two).
-pub(crate) const TIME_FIGURES: [TimeFigure; 5] = [
-    TimeFigure {
-        stem: "velocity",
-        series: capsule::SPEED,
-        by_v_ref: true,
-        title: "Capsule speed through the corner",
-        y_label: "V / Veq",
-    },
-    TimeFigure {
-        stem: "area",
-        series: capsule::REDUCED_AREA,
-        by_v_ref: false,
-        title: "Reduced membrane area",
-        y_label: "A = area / 4πa²",
-    },
-    TimeFigure {
-        stem: "sigma2_max",
-        series: capsule::SIGMA2_MAX,
-        by_v_ref: false,
-        title: "Largest principal tension, maximum",
-        y_label: "σ2 max (Gs)",
-    },
-    TimeFigure {
-        stem: "sigma2_mean",
-        series: capsule::SIGMA2_MEAN,
-        by_v_ref: false,
-        title: "Largest principal tension, area-weighted mean",
-        y_label: "σ2 mean (Gs)",
-    },
-    // the study's code stores tensions per triangle: its average may be this one
-    TimeFigure {
-        stem: "sigma2_mean_tri",
-        series: capsule::SIGMA2_MEAN_TRI,
-        by_v_ref: false,
-        title: "Largest principal tension, plain mean over triangles",
-        y_label: "σ2 mean over triangles (Gs)",
-    },
-];
-
-/// Index in `runs` of the run a summary row belongs to.
-pub(crate) fn run_index(runs: &[(PathBuf, Log)], r: &Row) -> Option<usize> {
-    runs.iter().position(|(p, _)| p.display().to_string() == r.run)
-}
-
-/// Write a chart unless it has no points; record its stem.
-pub(crate) fn emit(dir: &Path, stem: &str, chart: &Chart<'_>, written: &mut Vec<String>) -> Result<()> {
-    if chart.curves.iter().all(|c| c.points.is_empty()) {
-        return Ok(());
-    }
-    write_chart(dir, stem, chart)?;
-    written.push(stem.to_string());
-    Ok(())
-}
-
-/// A chart against t − t0.
-pub(crate) fn time_chart<'a>(title: &'a str, y: &'a str, curves: &'a [Curve]) -> Chart<'a> {
-    Chart {
-        title,
-        x_label: "t − t0 (a/U0), t0 = time of Vmin",
-        y_label: y,
-        curves,
-        markers: false,
-        duct_outline: None,
-        view: None,
-    }
-}
-
-/// Everything this module writes into `dir`: the chart stems and the table files.
-#[derive(Debug, Default)]
-pub struct Written {
-    pub charts: Vec<String>,
-    pub tables: Vec<PathBuf>,
-}
-
 /// The study's figures and tables of `runs` (their summary `rows`, legend `names` from
-/// [`super::report::run_labels`]) into `dir`.
+/// [`super::summary::run_labels`]) into `dir`.
 pub fn write_study_figures(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[String]) -> Result<Written> {
     let mut out = Written::default();
     let run_of = |r: &Row| run_index(runs, r);
@@ -745,9 +661,9 @@ fn comparisons(dir: &Path, runs: &[(PathBuf, Log)], rows: &[Row], names: &[Strin
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
-    use crate::analysis::report::{run_labels, summarize};
+    use crate::analysis::summary::{run_labels, summarize};
     use crate::log::Series;
 
     /// A synthetic corner passage of capsule `id` (speed dip at `tc`, area peak `1 + amp`), as
@@ -771,7 +687,7 @@ mod tests {
         put(capsule::CENTROID_X, s(&|x| (1.5 * (x - tc)).max(0.0)));
     }
 
-    fn run(case: &str, re: f64, ca: f64, count: usize, d0: f64) -> (PathBuf, Log) {
+    pub(crate) fn run(case: &str, re: f64, ca: f64, count: usize, d0: f64) -> (PathBuf, Log) {
         let mut log = Log::default();
         for (k, v) in [("case", case.to_string()), ("re", re.to_string()), ("ca", ca.to_string())] {
             log.metadata.insert(k.into(), v);
@@ -827,42 +743,6 @@ mod tests {
         comparisons(&dir, &runs, &rows, &run_labels(&runs), &mut out).unwrap();
         let md = std::fs::read_to_string(dir.join("comparison.md")).unwrap();
         assert!(md.contains("(to t0 +3.0 only)"), "{md}");
-        std::fs::remove_dir_all(&dir).ok();
-    }
-
-    #[test]
-    fn the_overview_names_a_pair_gap_by_its_run_and_a_train_gap_by_its_place() {
-        let runs = vec![
-            run("pair_ca0.35_re50_d1", 50.0, 0.35, 2, 1.0),
-            run("train_ca0.35_re50_d1", 50.0, 0.35, 10, 1.0),
-            run("pair_ca0.35_re50_d0.25", 50.0, 0.35, 2, 0.25),
-        ];
-        let (rows, notes) = summarize(&runs);
-        assert!(notes.is_empty(), "{notes:?}");
-        let font = std::env::var("CAPSULE_VIEW_FONT").is_ok()
-            || super::super::plots::FONT_CANDIDATES.iter().any(|p| Path::new(p).is_file());
-        if !font {
-            eprintln!("no font on this machine: the overview plots are not written");
-            return;
-        }
-        let dir = std::env::temp_dir().join(format!("cv_overview_{}", std::process::id()));
-        super::super::report::write_plots(&dir, &runs, &rows).unwrap();
-        let csv = std::fs::read_to_string(dir.join("interspacing.csv")).unwrap();
-        let mut labels: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
-        labels.dedup();
-        let mut expected = vec!["pair_ca0.35_re50_d1".to_string()];
-        expected.extend((1..=9).map(|i| format!("train_ca0.35_re50_d1 d{i}")));
-        expected.push("pair_ca0.35_re50_d0.25".into());
-        assert_eq!(labels, expected);
-        // the membrane gap: only the close pair came within reach, while 0.4 + 0.001 (t − 10)² < 0.5, 0 < t < 20
-        let csv = std::fs::read_to_string(dir.join("membrane_gap.csv")).unwrap();
-        let pts: Vec<(&str, f64)> = csv
-            .lines()
-            .skip(1)
-            .map(|l| (l.split(',').next().unwrap(), l.split(',').nth(1).unwrap().parse().unwrap()))
-            .collect();
-        assert!(pts.iter().all(|p| p.0 == "pair_ca0.35_re50_d0.25"), "{csv}");
-        assert!(pts[0].1 < 0.051 && pts[pts.len() - 1].1 > 19.94, "{csv}");
         std::fs::remove_dir_all(&dir).ok();
     }
 

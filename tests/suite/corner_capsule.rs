@@ -5,7 +5,7 @@
 use crate::common;
 
 use capsule_view::analysis::passage::passage;
-use capsule_view::analysis::report;
+use capsule_view::analysis::{report, summary};
 use capsule_view::log as run_log;
 use capsule_view::log::McapSink;
 use capsule_view::record::Recorders;
@@ -98,12 +98,12 @@ fn single_capsule_passage_as_the_study_describes() {
     // the report of this run: one summary row, the plots
     let dir = std::env::temp_dir().join(format!("cv_corner_report_{}", std::process::id()));
     let runs = vec![(PathBuf::from("corner_single_ci.mcap"), log)];
-    let (rows, notes) = report::summarize(&runs);
+    let (rows, notes) = summary::summarize(&runs);
     assert!(rows.len() == 1 && notes.is_empty(), "{notes:?}");
-    report::write_summary(&dir, &rows).unwrap();
+    summary::write_summary(&dir, &rows).unwrap();
     let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), 2);
-    assert_eq!(csv.lines().next().unwrap().split(',').count(), report::CSV_COLUMNS.len());
+    assert_eq!(csv.lines().next().unwrap().split(',').count(), summary::CSV_COLUMNS.len());
     let font = std::env::var("CAPSULE_VIEW_FONT").is_ok()
         || capsule_view::analysis::plots::FONT_CANDIDATES.iter().any(|p| std::path::Path::new(p).is_file());
     if !font {
