@@ -339,12 +339,24 @@ pub fn main() -> i32 {
                 return 130;
             }
             match e.downcast_ref::<Error>() {
-                Some(Error::Case { .. }) | Some(Error::Parse { .. }) => 2,
+                Some(Error::Case { .. }) | Some(Error::Parse { .. }) | Some(Error::Log { .. }) => 2,
                 Some(Error::Unstable { .. }) => 3,
                 _ => 1,
             }
         }
     }
+}
+
+/// The logs of `report` and `steady` ([`capsule_view::log::reader::read_capsule_logs`]), with a
+/// note on stderr for each one cut short.
+fn read_capsule_logs(paths: &[PathBuf]) -> Result<Vec<(PathBuf, capsule_view::log::Log)>> {
+    let runs = capsule_view::log::reader::read_capsule_logs(paths)?;
+    for (p, log) in &runs {
+        if let Some(n) = capsule_view::log::reader::cut_short_note(p, log) {
+            eprintln!("{n}");
+        }
+    }
+    Ok(runs)
 }
 
 fn load(path: &Path, over: &Overrides) -> Result<Case> {
@@ -551,8 +563,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Report { mcaps, out } => {
-            let runs =
-                mcaps.iter().map(|p| Ok((p.clone(), capsule_view::log::read(p)?))).collect::<Result<Vec<_>>>()?;
+            let runs = read_capsule_logs(&mcaps)?;
             let (rows, notes) = capsule_view::analysis::summary::summarize(&runs);
             for n in &notes {
                 eprintln!("note: {n}");
@@ -595,8 +606,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Steady { mcaps, window, tol_a, tol_v, csv } => {
             use capsule_view::analysis::steady;
             let criteria = steady::Criteria { window, tol_a, tol_v };
-            let runs =
-                mcaps.iter().map(|p| Ok((p.clone(), capsule_view::log::read(p)?))).collect::<Result<Vec<_>>>()?;
+            let runs = read_capsule_logs(&mcaps)?;
             let labels = capsule_view::analysis::summary::run_labels(&runs);
             out!(
                 "| run | Re | Ca | forces | t end | A (window) | dA/dt | V (window) | dV/dt / V | outcome | settled at | first plateau: t, A, V | Amax (t) | volume drift (uncorrected) | min angle |"
@@ -790,27 +800,17 @@ fn dispatch(cli: Cli) -> Result<()> {
         }
         Command::Series { mcap, names, every } => {
             let log = capsule_view::log::read(&mcap)?;
+            if let Some(n) = capsule_view::log::reader::cut_short_note(&mcap, &log) {
+                eprintln!("{n}");
+            }
             if names.is_empty() {
                 for (name, series) in &log.series {
                     out!("{name}  ({} samples)", series.v.len());
                 }
                 return Ok(());
             }
-            let cols: Vec<_> = names.iter().map(|n| log.get(n)).collect::<std::result::Result<_, _>>()?;
-            // rows: the union of the series' steps (capsules come and go), "-" where a series
-            // has no sample
-            let mut rows: std::collections::BTreeMap<u32, (f64, Vec<Option<f64>>)> = Default::default();
-            for (k, c) in cols.iter().enumerate() {
-                for i in 0..c.v.len() {
-                    let r = rows.entry(c.step[i]).or_insert_with(|| (c.t[i], vec![None; cols.len()]));
-                    r.1[k] = Some(c.v[i]);
-                }
-            }
-            out!("t\t{}", names.join("\t"));
-            for (t, vals) in rows.values().step_by(every.max(1)) {
-                let row: Vec<String> =
-                    vals.iter().map(|v| v.map_or_else(|| "-".to_string(), |v| format!("{v:.6e}"))).collect();
-                out!("{t:.6}\t{}", row.join("\t"));
+            for line in capsule_view::log::reader::series_table(&mcap, &log, &names, every)? {
+                out!("{line}");
             }
             Ok(())
         }

@@ -18,10 +18,14 @@ pub enum Error {
     Unstable { step: u64, time: f64, message: String },
     #[error("recording: {0}")]
     Record(String),
-    #[error("I/O error on {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    /// The cause is part of the message (not a `source`), so that a printed chain says it once.
+    #[error("I/O error on {path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
     #[error("MCAP: {0}")]
     Mcap(String),
+    /// A file that is not a run log of this tool, or lacks what a command needs from it.
+    #[error("{path}: {reason}")]
+    Log { path: String, reason: String },
     /// A checkpoint that cannot be written, read or used for this case.
     #[error("checkpoint {0}")]
     Checkpoint(String),
@@ -33,7 +37,11 @@ impl Error {
     pub fn case(field: &str, value: impl std::fmt::Display, allowed: impl Into<String>) -> Error {
         Error::Case { field: field.to_string(), value: value.to_string(), allowed: allowed.into() }
     }
-    pub fn io(path: impl AsRef<std::path::Path>, source: std::io::Error) -> Error {
-        Error::Io { path: path.as_ref().display().to_string(), source }
+    pub fn io(path: impl AsRef<std::path::Path>, cause: std::io::Error) -> Error {
+        Error::Io { path: path.as_ref().display().to_string(), cause }
+    }
+    /// A run log that is not one, or lacks what is needed, and why.
+    pub fn log(path: impl AsRef<std::path::Path>, reason: impl Into<String>) -> Error {
+        Error::Log { path: path.as_ref().display().to_string(), reason: reason.into() }
     }
 }

@@ -78,17 +78,24 @@ pub fn read_messages(path: &Path, keep: impl Fn(&str, u64) -> bool) -> Result<Ve
 
 /// Hand every capsule-view message ([`F64MA_NAME`] schema, CDR) of a log's bytes to `f`, in
 /// file order; stops at a record cut short (a writer killed mid-run) and returns whether it
-/// did. Works on logs without a summary, since it streams the records linearly.
+/// did. Works on logs without a summary, since it streams the records linearly. A file that
+/// does not start as an MCAP file, or whose records are damaged rather than cut short, is an
+/// [`Error::Log`] naming the file and the reason.
 pub fn for_each_message(
     bytes: &[u8],
     path: &Path,
     mut f: impl FnMut(&mcap::Message<'_>) -> Result<()>,
 ) -> Result<bool> {
-    for m in mcap::MessageStream::new(bytes).map_err(|e| mcap_err(path, e))? {
+    check_start(bytes, path)?;
+    if bytes.len() < mcap::MAGIC.len() {
+        // killed within its first bytes: nothing to read
+        return Ok(true);
+    }
+    for m in mcap::MessageStream::new(bytes).map_err(|e| damaged(path, e))? {
         let m = match m {
             Ok(m) => m,
             Err(e) if is_truncation(&e) => return Ok(true),
-            Err(e) => return Err(mcap_err(path, e)),
+            Err(e) => return Err(damaged(path, e)),
         };
         let ours = m.channel.schema.as_ref().is_some_and(|s| s.name == F64MA_NAME);
         if ours && m.channel.message_encoding == "cdr" {
@@ -98,23 +105,44 @@ pub fn for_each_message(
     Ok(false)
 }
 
-/// Whether an MCAP read error means the file ends early (rather than bad content).
+/// Whether an MCAP read error means the file ends early (a writer killed mid-record, or within
+/// the closing magic), rather than bad content. The opening magic is checked before
+/// ([`check_start`]), so a bad magic here is the end one.
 pub fn is_truncation(e: &mcap::McapError) -> bool {
-    let msg = e.to_string().to_lowercase();
-    msg.contains("ended in the middle")
-        || msg.contains("unexpected end")
-        || msg.contains("eof")
-        || msg.contains("bad magic")
+    matches!(e, mcap::McapError::UnexpectedEof | mcap::McapError::BadMagic)
+}
+
+/// The error of a file that is not an MCAP file: empty, or not starting with the MCAP magic
+/// (a file cut within the magic itself passes: it is a log cut short).
+pub fn check_start(bytes: &[u8], path: &Path) -> Result<()> {
+    let n = bytes.len().min(mcap::MAGIC.len());
+    if bytes.is_empty() {
+        Err(Error::log(path, "an empty file, not an MCAP log (a run killed before its first write?)"))
+    } else if bytes[..n] != mcap::MAGIC[..n] {
+        Err(Error::log(path, "not an MCAP file (it does not start with the MCAP magic bytes)"))
+    } else {
+        Ok(())
+    }
+}
+
+/// A log whose records are damaged (not merely cut short).
+fn damaged(path: &Path, e: mcap::McapError) -> Error {
+    Error::log(path, format!("a damaged MCAP file: {}", with_causes(&e)))
 }
 
 /// The error with its causes (mcap's I/O errors keep the OS reason, e.g. a full disk, as their
 /// source).
 pub(crate) fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
-    let mut msg = format!("{}: {e}", path.display());
-    let mut cause = std::error::Error::source(&e);
+    Error::Mcap(format!("{}: {}", path.display(), with_causes(&e)))
+}
+
+/// An error's message followed by those of its causes, `: `-separated.
+fn with_causes(e: &mcap::McapError) -> String {
+    let mut msg = e.to_string();
+    let mut cause = std::error::Error::source(e);
     while let Some(c) = cause {
         msg.push_str(&format!(": {c}"));
         cause = c.source();
     }
-    Error::Mcap(msg)
+    msg
 }

@@ -508,3 +508,85 @@ fn an_interrupted_sweep_says_so_and_continues_when_run_again() {
     assert!(row_a.contains("complete — EndTime") && row_a.contains("resumed at step"), "{s2}");
     assert!(row(&s2, "sweep_interrupt_b").contains("complete — EndTime"), "{s2}");
 }
+
+/// The readers say what is wrong: a file that is not an MCAP log, an MCAP file of another tool,
+/// or a log without what the command needs is exit 2 with the file and the reason; a missing
+/// file prints its cause once; a log cut short reads to its last whole record, with a note.
+#[test]
+fn readers_say_what_is_wrong() {
+    let bad = tmp("bad.mcap");
+    std::fs::write(&bad, b"these bytes are not an MCAP log").unwrap();
+    // another tool's MCAP: valid, without the capsule-view record
+    let other = tmp("other.mcap");
+    {
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&other).unwrap())).unwrap();
+        let ch = w.add_channel(0, "/chatter", "json", &BTreeMap::new()).unwrap();
+        let h = mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: 0, publish_time: 0 };
+        w.write_to_known_channel(&h, b"{}").unwrap();
+        w.finish().unwrap();
+    }
+    // a log of this tool without capsules
+    let fluid = tmp("fluid_only.mcap");
+    {
+        let mut m = run_log::McapSink::create(&fluid, BTreeMap::from([("case".into(), "x".into())])).unwrap();
+        for k in 0..10u64 {
+            m.write(names::fluid::MAX_SPEED, k, k as f64 * 0.1, 1.0).unwrap();
+        }
+        m.finish().unwrap();
+    }
+    // a capsule log cut at half its length
+    let whole = std::fs::read("docs/results/study40/corner_single_ca0.35_re50.mcap").unwrap();
+    let cut = tmp("cut_half.mcap");
+    std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
+    let missing = tmp("missing.mcap");
+    let rep = tmp("readers_report");
+    let run = |args: &[&std::ffi::OsStr]| {
+        let o = bin().args(args).output().unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let os = |s: &str| std::ffi::OsString::from(s);
+    for (file, reason) in [(&bad, "not an MCAP file"), (&other, "not a run log of this tool")] {
+        let f = file.as_os_str();
+        for args in [
+            vec![os("report"), f.into(), os("--out"), rep.clone().into()],
+            vec![os("steady"), f.into()],
+            vec![os("series"), f.into()],
+            vec![os("replay"), f.into(), os("--save"), tmp("readers.rrd").into(), os("--force")],
+        ] {
+            let refs: Vec<&std::ffi::OsStr> = args.iter().map(|s| s.as_os_str()).collect();
+            let (code, err) = run(&refs);
+            assert_eq!(code, Some(2), "{args:?}: {err}");
+            assert!(err.contains(&file.display().to_string()) && err.contains(reason), "{args:?}: {err}");
+            assert!(!err.contains("panicked"), "{err}");
+        }
+    }
+    // a log without capsules: nothing for report or steady; a series it lacks names the file
+    let f = fluid.as_os_str();
+    for args in [vec![os("report"), f.into(), os("--out"), rep.clone().into()], vec![os("steady"), f.into()]] {
+        let refs: Vec<&std::ffi::OsStr> = args.iter().map(|s| s.as_os_str()).collect();
+        let (code, err) = run(&refs);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains("fluid_only.mcap") && err.contains("no capsule series"), "{err}");
+    }
+    let (code, err) = run(&[&os("series"), f, &os("capsule/0/speed")]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("fluid_only.mcap") && err.contains("no series \"capsule/0/speed\""), "{err}");
+    // a missing file: exit 1, its cause once
+    let (code, err) = run(&[&os("report"), missing.as_os_str(), &os("--out"), rep.as_os_str()]);
+    assert_eq!(code, Some(1), "{err}");
+    assert_eq!(err.matches("os error 2").count(), 1, "{err}");
+    // a log cut short: read to its last whole record, with a note
+    let c = cut.as_os_str();
+    for args in [
+        vec![os("report"), c.into(), os("--out"), rep.clone().into()],
+        vec![os("steady"), c.into()],
+        vec![os("series"), c.into(), os("capsule/0/speed")],
+    ] {
+        let refs: Vec<&std::ffi::OsStr> = args.iter().map(|s| s.as_os_str()).collect();
+        let (code, err) = run(&refs);
+        assert_eq!(code, Some(0), "{args:?}: {err}");
+        assert!(err.contains("cut_half.mcap") && err.contains("cut short"), "{args:?}: {err}");
+    }
+    let log = run_log::read(&cut).unwrap();
+    assert!(log.truncated && log.get(&names::capsule_series(0, names::capsule::SPEED)).unwrap().v.len() > 100);
+}
