@@ -23,6 +23,8 @@
 #   mesh64   the same at 64 cells per diameter (node spacing / Δ as at 32/L4; ≈ 100 min a run here)
 #   long     β = 0.3 at Ca 0.35, Re {50, 1}, to t = 60 (the mesh held that long)
 #   tworing  the two-ring fit (the old study cases) at Ca 0.35, Re {50, 1}, β = 0.3, to t = 30
+#   mesh_b   β = 0.03 at 48/L5 to t = 30 (β's neutrality past the plain mesh's short healthy window
+#            there), and the two-ring fit at 48/L5 to t = 30
 #   angle    the mesh's health with the unstretched smallest angle (a series newer than the runs
 #            above): β = 0.3 to t = 60 and β = 0 to t = 30 (or its stop), Ca 0.35, Re {50, 1}
 set -uo pipefail
@@ -98,6 +100,10 @@ for group in "$@"; do
       # the plain mesh over its healthy window only (β's neutrality at this resolution)
       CPD=48 LEVEL=5 run duct_ca0.35_re50_b0_g48L5_t8 0.35 50 8 --set numerics.mesh_mobility=0
       ;;
+    mesh_b)
+      CPD=48 LEVEL=5 run duct_ca0.35_re50_b0.03_g48L5 0.35 50 30 --set numerics.mesh_mobility=0.03
+      CPD=48 LEVEL=5 run duct_ca0.35_re50_b0.3_g48L5_tworing 0.35 50 30 --set capsule.bending_stencil=two-ring
+      ;;
     mesh64)
       for b in 0.3 0; do
         CPD=64 LEVEL=5 run "duct_ca0.35_re50_b${b}_g64L5" 0.35 50 30 --set "numerics.mesh_mobility=$b"
@@ -120,7 +126,7 @@ for group in "$@"; do
       done
       ;;
     *)
-      echo "unknown group $group (beta, volume, dt, dtstudy, grid, mesh, mesh64, long, tworing, angle)"
+      echo "unknown group $group (beta, volume, dt, dtstudy, grid, mesh, mesh_b, mesh64, long, tworing, angle)"
       exit 2
       ;;
   esac

@@ -340,7 +340,7 @@ pub fn main() -> i32 {
             }
             match e.downcast_ref::<Error>() {
                 Some(Error::Case { .. }) | Some(Error::Parse { .. }) | Some(Error::Log { .. }) => 2,
-                Some(Error::Unstable { .. }) => 3,
+                Some(Error::Unstable { .. }) | Some(Error::Membrane(_)) => 3,
                 _ => 1,
             }
         }
@@ -433,8 +433,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                     capsule_view::case::MembraneLimit::Spectral => {
                         let mut m = capsule_view::membrane::Mesh::sphere(cap.mesh_level, 1.0)?;
                         m.set_reference_to_current();
-                        let mut caps = capsule_view::capsule::Capsule::unattached(0, cap.params()?, m)?;
-                        caps.mesh_mobility = c.numerics.mesh_mobility;
+                        let mut caps = capsule_view::capsule::Capsule::unattached(0, cap.params(&c.numerics)?, m)?;
                         let rate = caps.estimate_rate(r.h)?;
                         out!(
                             "  membrane dt limit     spectral: Λ = {rate:.3e} U0/a at the rest shape → Δt ≤ {} · 1/Λ = {:.3e} a/U0, re-estimated every {} a/U0 as the membrane loads (heuristic, not applied: {heuristic})",

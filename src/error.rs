@@ -16,6 +16,10 @@ pub enum Error {
     /// The run went unstable; says where and which limit.
     #[error("run stopped at step {step} (t = {time:.6}): {message}")]
     Unstable { step: u64, time: f64, message: String },
+    /// A capsule's health check or force failed (which capsule, node or triangle, which limit);
+    /// the time loop places it in time ([`Error::at`]).
+    #[error("{0}")]
+    Membrane(String),
     #[error("recording: {0}")]
     Record(String),
     /// The cause is part of the message (not a `source`), so that a printed chain says it once.
@@ -34,6 +38,14 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
+    /// A [`Error::Membrane`] placed at `step` and `time` becomes [`Error::Unstable`]; any other
+    /// error is returned as it is.
+    pub fn at(self, step: u64, time: f64) -> Error {
+        match self {
+            Error::Membrane(message) => Error::Unstable { step, time, message },
+            e => e,
+        }
+    }
     pub fn case(field: &str, value: impl std::fmt::Display, allowed: impl Into<String>) -> Error {
         Error::Case { field: field.to_string(), value: value.to_string(), allowed: allowed.into() }
     }

@@ -428,6 +428,7 @@ mod tests {
             stencil: Stencil::TwoRing,
             operator: BendingOperator::Energy,
             force_area: ForceArea::Reference,
+            numerics: Default::default(),
         };
         let cap = Capsule::sphere(0, params, Vector3::zeros(), &fluid).expect("capsule");
         (cap, fluid)

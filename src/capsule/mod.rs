@@ -88,6 +88,28 @@ pub struct CapsuleParams {
     pub operator: BendingOperator,
     /// Area weighting of the elastic forces: reference (consistent) or current (the study's code).
     pub force_area: ForceArea,
+    /// The per-capsule numerics (`[numerics]` of the case).
+    pub numerics: CapsuleNumerics,
+}
+
+/// The numerical settings of a capsule that the case keeps in `[numerics]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CapsuleNumerics {
+    /// Apply the minimal-norm volume correction after every move (reported in
+    /// [`CapsuleScalars::volume_correction`]; `numerics.volume_correction`).
+    pub volume_correction: bool,
+    /// Folded-edge limit: adjacent triangle normals more than this far apart (degrees) stop the
+    /// run (`numerics.max_fold_angle`).
+    pub max_fold_angle: f64,
+    /// β of the mesh-scale mobility ([`subgrid`], `numerics.mesh_mobility`); 0 = off.
+    pub mesh_mobility: f64,
+}
+
+/// For a membrane alone: no volume correction, the fold limit of 120°, no mesh-scale mobility.
+impl Default for CapsuleNumerics {
+    fn default() -> Self {
+        CapsuleNumerics { volume_correction: false, max_fold_angle: 120.0, mesh_mobility: 0.0 }
+    }
 }
 
 /// Which discrete bending operator a capsule uses (`capsule.bending_operator`).
@@ -157,14 +179,6 @@ pub struct Capsule {
     pub stencils: Stencils,
     pub volume0: f64,
     pub near_wall: usize,
-    /// Apply the minimal-norm volume correction after every move (reported in
-    /// [`CapsuleScalars::volume_correction`]).
-    pub volume_correction: bool,
-    /// Folded-edge limit: adjacent triangle normals more than this far apart (degrees) stop the
-    /// run (`numerics.max_fold_angle`, default 120).
-    pub max_fold_angle: f64,
-    /// β of the mesh-scale mobility ([`subgrid`], `numerics.mesh_mobility`); 0 = off.
-    pub mesh_mobility: f64,
     /// Cumulative volume added by the correction, relative to V0.
     pub corrected: f64,
     /// Wall time of the last force evaluation: [elastic (with the triangle checks), bending], s.
@@ -207,8 +221,9 @@ fn to_vectors(v: &[[f64; 3]]) -> Vec<Vector3<f64>> {
     v.iter().map(|p| Vector3::new(p[0], p[1], p[2])).collect()
 }
 
-fn unstable(fluid: &Fluid, message: String) -> Error {
-    Error::Unstable { step: fluid.steps, time: fluid.time, message }
+/// A failed capsule check or force: the time loop stamps the step and time ([`Error::at`]).
+fn unstable(message: String) -> Error {
+    Error::Membrane(message)
 }
 
 impl Capsule {
@@ -260,9 +275,6 @@ impl Capsule {
             stencils: Stencils::new(n),
             volume0,
             near_wall: 0,
-            volume_correction: false,
-            mesh_mobility: 0.0,
-            max_fold_angle: 120.0,
             corrected: 0.0,
             force_seconds: [0.0; 2],
             grad: Vec::new(),
@@ -349,10 +361,10 @@ impl Capsule {
 
     /// Stage: membrane forces at the current positions (elastic + bending), and the triangle
     /// checks. Errors name the capsule and the triangle.
-    pub fn compute_forces(&mut self, fluid: &Fluid) -> Result<()> {
+    pub fn compute_forces(&mut self) -> Result<()> {
         let start = std::time::Instant::now();
         self.elastic.forces_par(&self.params.law, &self.x, &mut self.force, &mut self.triangles)?;
-        self.check_triangles(fluid)?;
+        self.check_triangles()?;
         let elastic = start.elapsed().as_secs_f64();
         self.force_seconds = [elastic, 0.0];
         if self.params.eb > 0.0 {
@@ -360,7 +372,7 @@ impl Capsule {
                 Some(j) => j.forces(&self.mesh, &self.x, &mut self.bend_force),
                 None => self.bending.forces_par(&self.mesh, &self.x, &mut self.curv, &mut self.bend_force),
             }
-            .map_err(|e| unstable(fluid, format!("capsule {}: bending failed ({e})", self.id)))?;
+            .map_err(|e| unstable(format!("capsule {}: bending failed ({e})", self.id)))?;
             for (f, b) in self.force.iter_mut().zip(&self.bend_force) {
                 *f += b;
             }
@@ -372,8 +384,8 @@ impl Capsule {
     /// Stage: add the velocity of the mesh-scale mobility ([`subgrid`]) of the forces of the
     /// last [`Capsule::compute_forces`] to the interpolated node velocities (nothing with
     /// β = 0). Call once per interpolation.
-    pub fn add_mesh_mobility(&mut self, fluid: &Fluid) -> Result<()> {
-        if self.mesh_mobility == 0.0 {
+    pub fn add_mesh_mobility(&mut self) -> Result<()> {
+        if self.params.numerics.mesh_mobility == 0.0 {
             return Ok(());
         }
         subgrid::add_mesh_scale_velocity(
@@ -381,10 +393,10 @@ impl Capsule {
             &self.x,
             &self.force,
             self.params.ca,
-            self.mesh_mobility,
+            self.params.numerics.mesh_mobility,
             &mut self.vel,
         )
-        .map_err(|e| unstable(fluid, format!("capsule {}: mesh-scale mobility failed ({e})", self.id)))
+        .map_err(|e| unstable(format!("capsule {}: mesh-scale mobility failed ({e})", self.id)))
     }
 
     /// The membrane force of `part` at arbitrary positions `x` (the capsule's operators and
@@ -439,12 +451,12 @@ impl Capsule {
         self.vel_old.copy_from_slice(&self.vel);
         self.dt_old = Some(dt);
         if let Some(i) = self.x.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
-            return Err(unstable(fluid, format!("capsule {}: node {i} has a non-finite position", self.id)));
+            return Err(unstable(format!("capsule {}: node {i} has a non-finite position", self.id)));
         }
-        if self.volume_correction {
+        if self.params.numerics.volume_correction {
             self.grad.resize(self.x.len(), Vector3::zeros());
             let c = correct_volume(&self.mesh, &mut self.x, self.volume0, 1e-12, &mut self.grad)
-                .map_err(|e| unstable(fluid, format!("capsule {}: {e}", self.id)))?;
+                .map_err(|e| unstable(format!("capsule {}: {e}", self.id)))?;
             self.corrected += (c.volume_after - c.volume_before) / self.volume0;
         }
         self.near_wall = self.stencils.update(fluid, &self.x)?;
@@ -466,40 +478,32 @@ impl Capsule {
     }
 
     /// Node-speed and volume checks after a move.
-    pub fn check(&self, fluid: &Fluid, limits: &Limits) -> Result<()> {
+    pub fn check(&self, limits: &Limits) -> Result<()> {
         for (i, u) in self.vel.iter().enumerate() {
             let s = u.norm();
             if !s.is_finite() || s > limits.max_node_speed {
-                return Err(unstable(
-                    fluid,
-                    format!(
-                        "capsule {}: node {i} speed {s:.3e} U0 exceeds the limit {} U0 (numerics.max_node_speed)",
-                        self.id, limits.max_node_speed
-                    ),
-                ));
+                return Err(unstable(format!(
+                    "capsule {}: node {i} speed {s:.3e} U0 exceeds the limit {} U0 (numerics.max_node_speed)",
+                    self.id, limits.max_node_speed
+                )));
             }
         }
         let v = geometry::volume(&self.mesh, &self.x)?;
         let drift = (v - self.volume0) / self.volume0;
         if !drift.is_finite() || drift.abs() > limits.max_volume_drift {
-            return Err(unstable(
-                fluid,
-                format!(
-                    "capsule {}: volume drift {:+.3e} exceeds ±{} (numerics.max_volume_drift)",
-                    self.id, drift, limits.max_volume_drift
-                ),
-            ));
+            return Err(unstable(format!(
+                "capsule {}: volume drift {:+.3e} exceeds ±{} (numerics.max_volume_drift)",
+                self.id, drift, limits.max_volume_drift
+            )));
         }
         Ok(())
     }
 
-    fn check_triangles(&mut self, fluid: &Fluid) -> Result<()> {
+    fn check_triangles(&mut self) -> Result<()> {
         let a0 = self.elastic.reference_areas();
         for (t, s) in self.triangles.iter().enumerate() {
             if !(s.l2 >= 0.05 && s.area >= 1e-3 * a0[t] && s.sigma2.is_finite()) {
-                return Err(unstable(
-                    fluid,
-                    format!(
+                return Err(unstable(format!(
                         "capsule {}: triangle {t} degenerate (λ1 = {:.3e}, λ2 = {:.3e}, area/A0 = {:.3e}; limits λ2 ≥ 0.05, area/A0 ≥ 1e-3)",
                         self.id,
                         s.l1,
@@ -514,7 +518,7 @@ impl Capsule {
             let [a, b, c] = tri[t];
             (self.x[b] - self.x[a]).cross(&(self.x[c] - self.x[a])).normalize()
         };
-        let limit = self.max_fold_angle.to_radians().cos();
+        let limit = self.params.numerics.max_fold_angle.to_radians().cos();
         for (e, pair) in self.mesh.edge_triangles().iter().enumerate() {
             let d = normal(pair[0]).dot(&normal(pair[1]));
             if d < limit {
@@ -522,9 +526,7 @@ impl Capsule {
                 let mid = 0.5 * (self.x[ed[0]] + self.x[ed[1]]);
                 let cen = self.x.iter().sum::<Vector3<f64>>() / self.x.len() as f64;
                 let off = mid - cen;
-                return Err(unstable(
-                    fluid,
-                    format!(
+                return Err(unstable(format!(
                         "capsule {}: folded edge {e} (nodes {}–{}) between triangles {} and {}: normals {:.0}° apart (limit {}°, numerics.max_fold_angle), at ({:.3}, {:.3}, {:.3}) a, ({:.3}, {:.3}, {:.3}) a from the node centroid",
                         self.id,
                         ed[0],
@@ -532,7 +534,7 @@ impl Capsule {
                         pair[0],
                         pair[1],
                         d.clamp(-1.0, 1.0).acos().to_degrees(),
-                        self.max_fold_angle,
+                        self.params.numerics.max_fold_angle,
                         mid.x,
                         mid.y,
                         mid.z,

@@ -149,13 +149,13 @@ impl Capsule {
             }
             project_out(&basis, &mut kv);
             rpy_apply(&x0, rh, self.params.ca, &kv, &mut v);
-            if self.mesh_mobility > 0.0 {
+            if self.params.numerics.mesh_mobility > 0.0 {
                 super::subgrid::add_mesh_scale_velocity(
                     &self.mesh,
                     &x0,
                     &kv,
                     self.params.ca,
-                    self.mesh_mobility,
+                    self.params.numerics.mesh_mobility,
                     &mut v,
                 )?;
             }

@@ -413,8 +413,8 @@ impl CapsuleSpec {
         Ok(())
     }
 
-    /// The mechanical parameters for the solver.
-    pub fn params(&self) -> Result<crate::capsule::CapsuleParams> {
+    /// The capsule's parameters for the solver, with its numerics from the case's `[numerics]`.
+    pub fn params(&self, n: &Numerics) -> Result<crate::capsule::CapsuleParams> {
         use crate::membrane::{MembraneLaw, NeoHookean, Skalak};
         let law = match self.law {
             LawKind::NeoHookean => MembraneLaw::NeoHookean(NeoHookean::new(1.0)?),
@@ -429,6 +429,11 @@ impl CapsuleSpec {
             stencil: self.bending_stencil,
             operator: self.bending_operator,
             force_area: self.force_area,
+            numerics: crate::capsule::CapsuleNumerics {
+                volume_correction: n.volume_correction,
+                max_fold_angle: n.max_fold_angle,
+                mesh_mobility: n.mesh_mobility,
+            },
         })
     }
 }

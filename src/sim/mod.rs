@@ -80,26 +80,6 @@ struct Release {
     outlet_x: f64,
 }
 
-/// A stress-free spherical capsule at `centre` with the case's per-capsule numerics (volume
-/// correction, fold limit): the one constructor of the initial and the released capsules.
-fn new_capsule(
-    id: usize,
-    params: CapsuleParams,
-    centre: nalgebra::Vector3<f64>,
-    fluid: &Fluid,
-    n: &crate::case::Numerics,
-) -> Result<Capsule> {
-    Ok(with_numerics(Capsule::sphere(id, params, centre, fluid)?, n))
-}
-
-/// A capsule with the case's per-capsule numerics (volume correction, fold limit).
-fn with_numerics(mut cap: Capsule, n: &crate::case::Numerics) -> Capsule {
-    cap.volume_correction = n.volume_correction;
-    cap.max_fold_angle = n.max_fold_angle;
-    cap.mesh_mobility = n.mesh_mobility;
-    cap
-}
-
 /// Distance (a) before the outlet plane at which a capsule's leading node gets it removed: one
 /// initial diameter (SPEC.md).
 pub const OUTLET_REMOVAL: f64 = 2.0;
@@ -301,7 +281,12 @@ fn release_protocol(case: &Case, fluid: &Fluid, released: usize) -> Result<Optio
     let (Some(c), Some(r)) = (&case.capsule, &case.release) else { return Ok(None) };
     let g = &fluid.geo;
     let x1 = g.rows.iter().filter(|r| r.outlet).map(|r| r.x1).max().unwrap_or(0);
-    Ok(Some(Release { spec: r.clone(), params: c.params()?, released, outlet_x: g.origin[0] + x1 as f64 * g.h }))
+    Ok(Some(Release {
+        spec: r.clone(),
+        params: c.params(&case.numerics)?,
+        released,
+        outlet_x: g.origin[0] + x1 as f64 * g.h,
+    }))
 }
 
 impl Simulation {
@@ -357,7 +342,7 @@ impl Simulation {
             match relaxed {
                 Some(cap) => capsules.push(cap),
                 None => {
-                    capsules.push(new_capsule(0, c.params()?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid, n)?)
+                    capsules.push(Capsule::sphere(0, c.params(n)?, nalgebra::Vector3::new(p[0], p[1], p[2]), &fluid)?)
                 }
             }
         }
@@ -455,9 +440,9 @@ impl Simulation {
                 .ok_or_else(|| {
                     Error::case("capsule", "missing", "the checkpoint holds capsules: the case needs [capsule]")
                 })?
-                .params()?;
+                .params(&case.numerics)?;
             for s in &cs {
-                capsules.push(with_numerics(Capsule::restore(s, params.clone(), &fluid)?, &case.numerics));
+                capsules.push(Capsule::restore(s, params.clone(), &fluid)?);
             }
         }
         let release = match released {
@@ -531,14 +516,14 @@ impl Simulation {
 
     /// Stage 2: membrane forces at the current node positions.
     fn forces(&mut self) -> Result<()> {
-        let f = &self.fluid;
-        self.capsules.iter_mut().try_for_each(|c| c.compute_forces(f))
+        let (s, t) = (self.fluid.steps, self.fluid.time);
+        self.capsules.iter_mut().try_for_each(|c| c.compute_forces().map_err(|e| e.at(s, t)))
     }
 
     /// Stage 2, second half: the mesh-scale mobility of those forces, into the node velocities.
     fn mesh_mobility(&mut self) -> Result<()> {
-        let f = &self.fluid;
-        self.capsules.iter_mut().try_for_each(|c| c.add_mesh_mobility(f))
+        let (s, t) = (self.fluid.steps, self.fluid.time);
+        self.capsules.iter_mut().try_for_each(|c| c.add_mesh_mobility().map_err(|e| e.at(s, t)))
     }
 
     /// Stage 3: the force density of every capsule, in capsule order, into `Fluid::force`.
@@ -558,7 +543,7 @@ impl Simulation {
         let f = &self.fluid;
         let mut near = 0;
         for c in self.capsules.iter_mut() {
-            near += c.advance(dt, f)?;
+            near += c.advance(dt, f).map_err(|e| e.at(f.steps, f.time))?;
         }
         Ok(near)
     }
@@ -566,7 +551,7 @@ impl Simulation {
     /// Stage 6: capsule health and wall contact.
     fn check_capsules(&self) -> Result<()> {
         for c in &self.capsules {
-            c.check(&self.fluid, &self.limits)?;
+            c.check(&self.limits).map_err(|e| e.at(self.fluid.steps, self.fluid.time))?;
             if self.case.numerics.stop_on_wall_contact && c.near_wall > 0 {
                 let node = c.stencils.near_wall.iter().position(|b| *b).unwrap_or(0);
                 return Err(Error::Unstable {
@@ -646,10 +631,11 @@ impl Simulation {
             // the last one released has left (or travelled far enough): release the next one
             let due = last.is_none_or(|c| (c.moments().0 - p0).norm() >= rel.spec.release_travel());
             if due {
-                let mut cap = new_capsule(rel.released, rel.params.clone(), p0, &self.fluid, &self.case.numerics)?;
+                let mut cap = Capsule::sphere(rel.released, rel.params.clone(), p0, &self.fluid)?;
                 cap.interpolate(&self.fluid)?;
-                cap.compute_forces(&self.fluid)?;
-                cap.add_mesh_mobility(&self.fluid)?;
+                let at = |e: Error| e.at(self.fluid.steps, self.fluid.time);
+                cap.compute_forces().map_err(at)?;
+                cap.add_mesh_mobility().map_err(at)?;
                 self.capsules.push(cap);
                 rel.released += 1;
             }

@@ -177,8 +177,8 @@ fn prerelaxed_release_continues_the_duct_run() {
     let dcap = &mut duct.capsules[0];
     dcap.interpolate(&duct.fluid).unwrap();
     // node velocities as a step sees them: interpolated, plus the mesh-scale mobility of the forces
-    dcap.compute_forces(&duct.fluid).unwrap();
-    dcap.add_mesh_mobility(&duct.fluid).unwrap();
+    dcap.compute_forces().unwrap();
+    dcap.add_mesh_mobility().unwrap();
     let (u_duct, s_duct) = (dcap.vel.clone(), dcap.scalars().unwrap());
     let sim = Simulation::from_case(&case).unwrap();
     let cap = &sim.capsules[0];
@@ -202,8 +202,8 @@ fn prerelaxed_release_continues_the_duct_run() {
     let mut bare = cap.clone();
     bare.transplant(0, nalgebra::Vector3::zeros(), &plain.fluid).unwrap();
     bare.interpolate(&plain.fluid).unwrap();
-    bare.compute_forces(&plain.fluid).unwrap();
-    bare.add_mesh_mobility(&plain.fluid).unwrap();
+    bare.compute_forces().unwrap();
+    bare.add_mesh_mobility().unwrap();
     let du_bare = u_duct.iter().zip(&bare.vel).map(|(a, b)| (a - b).norm()).fold(0.0f64, f64::max);
     println!("in the undisturbed flow instead: max difference {du_bare:e}");
     assert!(du_bare > 10.0 * du, "the copied flow matters: {du_bare:e} vs {du:e}");
