@@ -1,7 +1,7 @@
 //! The time loop and nothing else: clock, Δt policy, stepping, observers, stop rules.
 //!
 //! Each step: choose Δt (advective CFL `Δt = cfl·h / max_cells(|u| + |v| + |w|)`, `dt_max`,
-//! the explicit membrane limit (spectral or heuristic, below), growth ≤ 20 % per step for the variable
+//! the explicit membrane limit (spectral or heuristic), growth ≤ 20 % per step for the variable
 //! BDF2, shortened to land exactly on the next slice time and on `t_end`) → [`Simulation::step`]
 //! → check stability → hand scalars, meshes and slices to the observers when due → test the
 //! stop rules (end time, step budget, steady state).
@@ -24,25 +24,12 @@
 //! on an interrupt ([`Simulation::interrupt`], with a final checkpoint). A run continued by
 //! [`Simulation::resume`] takes the same steps, bit for bit, as the uninterrupted one.
 //!
-//! # Release protocol (corner scene, `[release]`, SPEC.md "Several capsules")
-//! Capsule 0 starts as a stress-free sphere at the release point (x, y, z) = (0, −W/2 − Dc, 0)
-//! at t = 0. After every step: a capsule whose leading node is within one initial diameter (2a)
-//! of the outlet plane is removed (its id is not reused); while fewer than `count` capsules have
-//! been released, the next one is released at the same point as soon as the volume centroid of
-//! the last one released has moved `2(1 + d0)` from it. Capsule ids count releases (0, 1, …).
-//! The run ends when the last capsule has been removed ([`StopReason::AllExited`]) or at t_end.
-//! The step of a release is always an output step, so each capsule's first logged sample is
-//! its release state. With `release.prerelax`, capsule 0 and the flow around it come from a
-//! periodic duct run instead ([`prerelax`]).
-//!
-//! Forces are explicit (evaluated at X^n and held over the step), so the membrane limits bound
-//! Δt: by default the spectral one, `spectral_cfl/Λ` with Λ the largest rate of the linearised
-//! membrane, re-estimated every `numerics.spectral_interval` ([`crate::capsule::spectrum`]); with
-//! `numerics.membrane_limit = "heuristic"` the formulas of [`crate::capsule`]. The σ2 reported with an output step is that of step 2 (positions X^n), the shape that of
-//! X^{n+1}.
+//! The step-size policy is in `step_size.rs` ([`DtLimit`]), the corner's release protocol in
+//! `release.rs` (stage 7). The σ2 reported with an output step is that of step 2 (positions
+//! X^n), the shape that of X^{n+1}.
 
-use crate::capsule::{Capsule, CapsuleParams, Limits};
-use crate::case::{Case, GeometryKind, Initial, MembraneLimit, ReleaseSpec};
+use crate::capsule::{Capsule, Limits};
+use crate::case::{Case, GeometryKind, Initial};
 use crate::diagnostics::{self, CapsuleScalars, MidPlane, PairScalars};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Status;
@@ -57,6 +44,12 @@ use std::time::Instant;
 
 pub mod observe;
 pub mod prerelax;
+mod release;
+mod step_size;
+
+pub use release::OUTLET_REMOVAL;
+use release::{release_protocol, Release};
+pub use step_size::{DtLimit, SPECTRAL_INTERVAL_GROWTH};
 
 /// Why a run ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -69,20 +62,6 @@ pub enum StopReason {
     /// [`Simulation::interrupt`] was raised (Ctrl-C): stopped at the end of a whole step.
     Interrupted,
 }
-
-/// State of the release protocol.
-struct Release {
-    spec: ReleaseSpec,
-    params: CapsuleParams,
-    /// Capsules released so far (= the next id).
-    released: usize,
-    /// x of the outlet plane.
-    outlet_x: f64,
-}
-
-/// Distance (a) before the outlet plane at which a capsule's leading node gets it removed: one
-/// initial diameter (SPEC.md).
-pub const OUTLET_REMOVAL: f64 = 2.0;
 
 /// What a finished run reports.
 #[derive(Clone, Debug)]
@@ -179,38 +158,6 @@ pub struct Progress {
     pub wall_seconds: f64,
 }
 
-/// Which limit set the last Δt.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum DtLimit {
-    Cfl,
-    DtMax,
-    Growth,
-    Output,
-    Elastic,
-    Bending,
-    /// The spectral membrane limit ([`crate::capsule::spectrum`]).
-    Membrane,
-}
-
-impl DtLimit {
-    /// Numeric code for the scalar logs (solver/dt_limit).
-    pub fn code(self) -> f64 {
-        match self {
-            DtLimit::Cfl => 0.0,
-            DtLimit::DtMax => 1.0,
-            DtLimit::Growth => 2.0,
-            DtLimit::Output => 3.0,
-            DtLimit::Elastic => 4.0,
-            DtLimit::Bending => 5.0,
-            DtLimit::Membrane => 6.0,
-        }
-    }
-}
-
-/// Largest interval between two estimates of the spectral limit, in units of
-/// `numerics.spectral_interval` (module [`Simulation::spectral_limit`]).
-pub const SPECTRAL_INTERVAL_GROWTH: f64 = 8.0;
-
 /// A case being run: the fluid state plus the clock.
 pub struct Simulation {
     pub case: Case,
@@ -274,19 +221,6 @@ fn new_fluid(case: &Case) -> Result<Fluid> {
     let inflow = |x: f64, z: f64| prof.velocity(x, z);
     let has_inlet = case.geometry.kind == GeometryKind::Corner;
     Fluid::new(geo, cfg, has_inlet.then_some((&inflow as &dyn Fn(f64, f64) -> f64, flux)))
-}
-
-/// The release protocol of a case, `released` capsules out.
-fn release_protocol(case: &Case, fluid: &Fluid, released: usize) -> Result<Option<Release>> {
-    let (Some(c), Some(r)) = (&case.capsule, &case.release) else { return Ok(None) };
-    let g = &fluid.geo;
-    let x1 = g.rows.iter().filter(|r| r.outlet).map(|r| r.x1).max().unwrap_or(0);
-    Ok(Some(Release {
-        spec: r.clone(),
-        params: c.params(&case.numerics)?,
-        released,
-        outlet_x: g.origin[0] + x1 as f64 * g.h,
-    }))
 }
 
 impl Simulation {
@@ -468,46 +402,6 @@ impl Simulation {
         obs.checkpoint(&self.view())
     }
 
-    /// The spectral membrane limit: every capsule's rate Λ re-estimated when due (and at once
-    /// for a capsule without an estimate), the smallest `spectral_cfl/Λ`. The interval between
-    /// estimates starts at `numerics.spectral_interval`, doubles (up to
-    /// [`SPECTRAL_INTERVAL_GROWTH`] times it) while the limit moves by less than 10 % from one
-    /// estimate to the next, and falls back to it when the limit moves more. A failed estimate
-    /// (a mesh the force cannot be evaluated on) keeps the previous rate: the next step's force
-    /// checks give the diagnosis.
-    fn spectral_limit(&mut self) -> f64 {
-        let start = Instant::now();
-        let n = &self.case.numerics;
-        let (c_s, base) = (n.spectral_cfl, n.spectral_interval);
-        let t = self.fluid.time;
-        let due = t >= self.next_spectrum * (1.0 - 1e-12) - 1e-12;
-        let h = self.fluid.geo.h;
-        for cap in &mut self.capsules {
-            if due || cap.spectral_rate == 0.0 {
-                let _ = cap.estimate_rate(h);
-            }
-        }
-        let limit = self.capsules.iter().map(|c| c.dt_spectral(c_s)).fold(f64::INFINITY, f64::min);
-        if due {
-            let steady = self.dt_spectral.is_finite() && (limit / self.dt_spectral - 1.0).abs() < 0.1;
-            self.spectrum_every =
-                if steady { (2.0 * self.spectrum_every.max(base)).min(SPECTRAL_INTERVAL_GROWTH * base) } else { base };
-            self.next_spectrum = t + self.spectrum_every;
-        }
-        self.profile.spectrum += start.elapsed().as_secs_f64();
-        limit
-    }
-
-    /// Smallest explicit membrane limits (Δt_elastic, Δt_bending) over the capsules.
-    fn membrane_limits(&self) -> (f64, f64) {
-        let c = self.case.numerics.membrane_cfl;
-        self.capsules.iter().fold((f64::INFINITY, f64::INFINITY), |(el, be), cap| {
-            // a mesh whose edges cannot be measured fails the checks of the next step instead
-            let (e, b) = cap.dt_limits(c[0], c[1], self.fluid.geo.h).unwrap_or((f64::INFINITY, f64::INFINITY));
-            (el.min(e), be.min(b))
-        })
-    }
-
     /// Stage 1: node velocities from the fluid at the cached stencils.
     fn interpolate(&mut self) -> Result<()> {
         let f = &self.fluid;
@@ -609,45 +503,6 @@ impl Simulation {
         r
     }
 
-    /// Stage 7: the release protocol (module docs); removed ids are kept for the observers.
-    fn release_and_remove(&mut self) -> Result<()> {
-        let Some(rel) = self.release.as_mut() else { return Ok(()) };
-        let limit = rel.outlet_x - OUTLET_REMOVAL;
-        let t = self.fluid.time;
-        let (removed, exits) = (&mut self.removed, &mut self.exits);
-        self.capsules.retain(|c| {
-            let lead = c.x.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
-            let keep = lead < limit;
-            if !keep {
-                removed.push(c.id);
-                exits.push((c.id, t));
-            }
-            keep
-        });
-        if rel.released < rel.spec.count {
-            let p0 = rel.spec.centre();
-            let p0 = nalgebra::Vector3::new(p0[0], p0[1], p0[2]);
-            let last = self.capsules.iter().find(|c| c.id == rel.released - 1);
-            // the last one released has left (or travelled far enough): release the next one
-            let due = last.is_none_or(|c| (c.moments().0 - p0).norm() >= rel.spec.release_travel());
-            if due {
-                let mut cap = Capsule::sphere(rel.released, rel.params.clone(), p0, &self.fluid)?;
-                cap.interpolate(&self.fluid)?;
-                let at = |e: Error| e.at(self.fluid.steps, self.fluid.time);
-                cap.compute_forces().map_err(at)?;
-                cap.add_mesh_mobility().map_err(at)?;
-                self.capsules.push(cap);
-                rel.released += 1;
-            }
-        }
-        Ok(())
-    }
-
-    /// Whether the release protocol is complete: every capsule released and removed.
-    pub fn all_exited(&self) -> bool {
-        self.release.as_ref().is_some_and(|r| r.released == r.spec.count) && self.capsules.is_empty()
-    }
-
     /// Scalars of every capsule (with the node-to-wall distance in cells).
     pub fn capsule_scalars(&self) -> Result<Vec<CapsuleScalars>> {
         let geo = &self.fluid.geo;
@@ -681,63 +536,6 @@ impl Simulation {
                 PairScalars { i, d, gap }
             })
             .collect()
-    }
-
-    /// Next step size and the limit that set it.
-    fn next_dt(&mut self, t_end: f64) -> f64 {
-        self.dt_limit_prev = self.dt_limit;
-        let speed = self.fluid.max_cell_speed_sum().max(1e-12);
-        let n = &self.case.numerics;
-        let mut dt = n.cfl * self.fluid.geo.h / speed;
-        self.dt_limit = DtLimit::Cfl;
-        if dt > n.dt_max {
-            dt = n.dt_max;
-            self.dt_limit = DtLimit::DtMax;
-        }
-        let (el, be) = self.membrane_limits();
-        self.dt_membrane = (el, be);
-        match n.membrane_limit {
-            MembraneLimit::Heuristic => {
-                if el < dt {
-                    dt = el;
-                    self.dt_limit = DtLimit::Elastic;
-                }
-                if be < dt {
-                    dt = be;
-                    self.dt_limit = DtLimit::Bending;
-                }
-            }
-            MembraneLimit::Spectral => {
-                self.dt_spectral = self.spectral_limit();
-                if self.dt_spectral < dt {
-                    dt = self.dt_spectral;
-                    self.dt_limit = DtLimit::Membrane;
-                }
-            }
-        }
-        if let Some(p) = self.dt_prev {
-            // variable-step BDF2 is zero-stable for ratios below 1 + √2: grow by at most 20 %
-            // per step, or recover by up to 2× after a step shortened to land on an output time
-            let g = if self.dt_limit_prev == DtLimit::Output { 2.0 } else { 1.2 };
-            if dt > g * p {
-                dt = g * p;
-                self.dt_limit = DtLimit::Growth;
-            }
-        }
-        let t = self.fluid.time;
-        let mut target = t_end;
-        if self.case.output.slice_interval > 0.0 && self.next_slice > t && self.next_slice < target {
-            target = self.next_slice;
-        }
-        let left = target - t;
-        if dt >= left * (1.0 - 1e-9) {
-            dt = left;
-            self.dt_limit = DtLimit::Output;
-        } else if 2.0 * dt > left {
-            dt = 0.5 * left;
-            self.dt_limit = DtLimit::Output;
-        }
-        dt
     }
 
     /// Stop with a diagnosis when the flow has blown up.
