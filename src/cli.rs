@@ -43,7 +43,7 @@ enum Command {
     Check {
         case: PathBuf,
         #[command(flatten)]
-        over: Overrides,
+        over: OverrideArgs,
     },
     /// Run a case; writes a Rerun recording (or streams to a viewer) and an MCAP log.
     Run {
@@ -54,7 +54,7 @@ enum Command {
         #[arg(long)]
         mcap: Option<PathBuf>,
         #[command(flatten)]
-        over: Overrides,
+        over: OverrideArgs,
         /// Override stop.t_end.
         #[arg(long)]
         t_end: Option<f64>,
@@ -165,7 +165,7 @@ enum Command {
         #[arg(long)]
         results: Option<PathBuf>,
         #[command(flatten)]
-        over: Overrides,
+        over: OverrideArgs,
         /// Write DIR/sweep.slurm + DIR/cases.txt for a cluster instead of running here.
         #[arg(long)]
         emit_slurm: Option<PathBuf>,
@@ -195,7 +195,7 @@ enum Command {
         #[arg(long)]
         csv: Option<PathBuf>,
     },
-    /// Linear stability of a saved membrane (`analysis::modes`): the extreme eigenvalues of the
+    /// Linear stability of a saved membrane (`capsule::modes`): the extreme eigenvalues of the
     /// symmetric part of its stiffness K = −∂F/∂X, alone and with the RPY mobility of the
     /// kernel's blobs: negative stiffness (spatial instability) and the explicit AB2 step limit.
     Modes {
@@ -231,7 +231,7 @@ enum Command {
         #[arg(long)]
         dump: Option<PathBuf>,
         #[command(flatten)]
-        over: Overrides,
+        over: OverrideArgs,
     },
     /// Print scalar series of an MCAP log as a table (no names: list the series).
     Series {
@@ -328,6 +328,53 @@ fn on_ctrl_c(flag: &Arc<AtomicBool>, what: &'static str) -> std::result::Result<
     })
 }
 
+/// The command-line overrides of a case (`check`, `run`, `sweep`, `modes`): clap's side of
+/// [`Overrides`].
+#[derive(Clone, Debug, Default, Args)]
+struct OverrideArgs {
+    /// Override numerics.cells_per_diameter (4, 8, 12, 16, 24, 32, 48, 64, 96, 128).
+    #[arg(long)]
+    cells_per_diameter: Option<u32>,
+    /// Override capsule.mesh_level (2..=5: 162, 642, 2562, 10242 nodes).
+    #[arg(long)]
+    mesh_level: Option<usize>,
+    /// Override capsule.force_area: "reference" (consistent forces) or "current" (the study's
+    /// code: forces weighted by the current triangle area).
+    #[arg(long, value_parser = ["reference", "current"])]
+    force_area: Option<String>,
+    /// Switch geometry.mirror_z on: solve the half z > 0 with a mirror plane at z = 0.
+    #[arg(long)]
+    mirror_z: bool,
+    /// Override output.scalars_every (steps between scalar samples, ≥ 1).
+    #[arg(long)]
+    scalars_every: Option<u64>,
+    /// Override output.slice_interval (a/U0 between mid-plane slices; 0 = none).
+    #[arg(long)]
+    slice_interval: Option<f64>,
+    /// Override output.mesh_interval (a/U0 between membrane mesh frames; 0 = none).
+    #[arg(long)]
+    mesh_interval: Option<f64>,
+    /// Set any case field, KEY=VALUE with a dotted key (repeatable), before the other
+    /// overrides: e.g. `--set numerics.mesh_mobility=0.1 --set capsule.bending_stencil=one-ring`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+impl From<OverrideArgs> for Overrides {
+    fn from(a: OverrideArgs) -> Overrides {
+        Overrides {
+            cells_per_diameter: a.cells_per_diameter,
+            mesh_level: a.mesh_level,
+            force_area: a.force_area,
+            mirror_z: a.mirror_z,
+            scalars_every: a.scalars_every,
+            slice_interval: a.slice_interval,
+            mesh_interval: a.mesh_interval,
+            set: a.set,
+        }
+    }
+}
+
 /// Entry point; returns the process exit code.
 pub fn main() -> i32 {
     let cli = Cli::parse();
@@ -366,6 +413,7 @@ fn load(path: &Path, over: &Overrides) -> Result<Case> {
 fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Check { case, over } => {
+            let over = Overrides::from(over);
             let c = load(&case, &over)?;
             let r = c.resolve()?;
             out!("case {} ({}): valid", c.name, case.display());
@@ -453,6 +501,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Run { case, viewer, mcap, over, t_end, plain, no_record, reliability } => {
+            let over = Overrides::from(over);
             let mut c = load(&case, &over)?;
             if let Some(t) = t_end {
                 c.stop.t_end = t;
@@ -487,6 +536,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Sweep { cases, jobs, out, checkpoint_every, results, over, emit_slurm, slurm_cpus, slurm_time } => {
+            let over = Overrides::from(over);
             if !(1..=64).contains(&jobs) {
                 anyhow::bail!("--jobs {jobs}: allowed 1..=64");
             }
@@ -682,7 +732,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             dump,
             over,
         } => {
-            use capsule_view::analysis::modes;
+            let over = Overrides::from(over);
+            use capsule_view::capsule::modes;
             use capsule_view::capsule::{BendingOperator, ForcePart};
             use capsule_view::membrane::Stencil;
             let mut case = load(&case, &over)?;

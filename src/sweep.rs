@@ -55,35 +55,25 @@ pub struct Job {
     pub ckpt: PathBuf,
 }
 
-/// The command-line overrides of a case (`check`, `run`, `sweep`), handed to every run of a
-/// sweep as the same flags.
-#[derive(Clone, Debug, Default, clap::Args)]
+/// The overrides of a case (the CLI's `check`, `run`, `sweep` flags), handed to every run of a
+/// sweep as the same flags ([`Overrides::args`]). Each `Some` replaces the case's value.
+#[derive(Clone, Debug, Default)]
 pub struct Overrides {
-    /// Override numerics.cells_per_diameter (4, 8, 12, 16, 24, 32, 48, 64, 96, 128).
-    #[arg(long)]
+    /// `numerics.cells_per_diameter`.
     pub cells_per_diameter: Option<u32>,
-    /// Override capsule.mesh_level (2..=5: 162, 642, 2562, 10242 nodes).
-    #[arg(long)]
+    /// `capsule.mesh_level`.
     pub mesh_level: Option<usize>,
-    /// Override capsule.force_area: "reference" (consistent forces) or "current" (the study's
-    /// code: forces weighted by the current triangle area).
-    #[arg(long, value_parser = ["reference", "current"])]
+    /// `capsule.force_area` ("reference" or "current").
     pub force_area: Option<String>,
-    /// Switch geometry.mirror_z on: solve the half z > 0 with a mirror plane at z = 0.
-    #[arg(long)]
+    /// `geometry.mirror_z = true` when set.
     pub mirror_z: bool,
-    /// Override output.scalars_every (steps between scalar samples, ≥ 1).
-    #[arg(long)]
+    /// `output.scalars_every`.
     pub scalars_every: Option<u64>,
-    /// Override output.slice_interval (a/U0 between mid-plane slices; 0 = none).
-    #[arg(long)]
+    /// `output.slice_interval`.
     pub slice_interval: Option<f64>,
-    /// Override output.mesh_interval (a/U0 between membrane mesh frames; 0 = none).
-    #[arg(long)]
+    /// `output.mesh_interval`.
     pub mesh_interval: Option<f64>,
-    /// Set any case field, KEY=VALUE with a dotted key (repeatable), before the other
-    /// overrides: e.g. `--set numerics.mesh_mobility=0.1 --set capsule.bending_stencil=one-ring`.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
+    /// Any case field, `KEY=VALUE` with a dotted key, applied first.
     pub set: Vec<String>,
 }
 

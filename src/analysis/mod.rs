@@ -3,7 +3,6 @@
 
 pub mod charts;
 pub mod figures;
-pub mod modes;
 pub mod passage;
 pub mod plots;
 pub mod report;

@@ -58,8 +58,9 @@
 //! deformation in the shear plane (y–z, flow along y, gradient along z) is `D = (L − B)/(L + B)`
 //! from the 2 × 2 (y, z) block of M.
 
+pub mod mesh_mobility;
+pub mod modes;
 pub mod spectrum;
-pub mod subgrid;
 
 use crate::coupling::Stencils;
 use crate::diagnostics::CapsuleScalars;
@@ -101,7 +102,7 @@ pub struct CapsuleNumerics {
     /// Folded-edge limit: adjacent triangle normals more than this far apart (degrees) stop the
     /// run (`numerics.max_fold_angle`).
     pub max_fold_angle: f64,
-    /// β of the mesh-scale mobility ([`subgrid`], `numerics.mesh_mobility`); 0 = off.
+    /// β of the mesh-scale mobility ([`mesh_mobility`], `numerics.mesh_mobility`); 0 = off.
     pub mesh_mobility: f64,
 }
 
@@ -381,14 +382,14 @@ impl Capsule {
         Ok(())
     }
 
-    /// Stage: add the velocity of the mesh-scale mobility ([`subgrid`]) of the forces of the
+    /// Stage: add the velocity of the mesh-scale mobility ([`mesh_mobility`]) of the forces of the
     /// last [`Capsule::compute_forces`] to the interpolated node velocities (nothing with
     /// β = 0). Call once per interpolation.
     pub fn add_mesh_mobility(&mut self) -> Result<()> {
         if self.params.numerics.mesh_mobility == 0.0 {
             return Ok(());
         }
-        subgrid::add_mesh_scale_velocity(
+        mesh_mobility::add_mesh_scale_velocity(
             &self.mesh,
             &self.x,
             &self.force,
@@ -401,7 +402,7 @@ impl Capsule {
 
     /// The membrane force of `part` at arbitrary positions `x` (the capsule's operators and
     /// workspaces; its positions, forces and triangle states are left alone; no checks). For
-    /// the linear analysis of [`crate::analysis::modes`].
+    /// the linear analysis of [`modes`].
     pub fn forces_at(&mut self, x: &[Vector3<f64>], part: ForcePart, out: &mut [Vector3<f64>]) -> Result<()> {
         out.fill(Vector3::zeros());
         if part != ForcePart::Bending {

@@ -150,7 +150,7 @@ impl Capsule {
             project_out(&basis, &mut kv);
             rpy_apply(&x0, rh, self.params.ca, &kv, &mut v);
             if self.params.numerics.mesh_mobility > 0.0 {
-                super::subgrid::add_mesh_scale_velocity(
+                super::mesh_mobility::add_mesh_scale_velocity(
                     &self.mesh,
                     &x0,
                     &kv,

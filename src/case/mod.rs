@@ -221,7 +221,7 @@ pub struct Numerics {
     /// Restore each capsule's volume after every move (minimal-norm correction, logged as
     /// `capsule/<id>/volume_correction`). Off by default.
     pub volume_correction: bool,
-    /// β of the mesh-scale mobility ([`crate::capsule::subgrid`]): node velocities gain
+    /// β of the mesh-scale mobility ([`crate::capsule::mesh_mobility`]): node velocities gain
     /// `β (I − n nᵀ)(F − a f̄)/(6π Ca √a)` for the part of the membrane force the kernel cannot
     /// carry. Default 0.3 (docs/stability.md §8); 0 = off (the plain IB node velocity).
     pub mesh_mobility: f64,

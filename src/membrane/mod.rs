@@ -46,7 +46,8 @@
 //!   (quartic; default) or the one-ring (paraboloid, as in the study), nodal forces `2 Eb (Δsκ + 2(κ − κ0)(κ² − κg + κ0κ)) A_i n_i` (outward n, κ = +1/R
 //!   on a sphere, A_i the mixed Voronoi area) and the energy `2 Eb Σ (κ_i − κ0)² A_i`.
 //! * [`fit`] — two-ring patches, monomials and the small Householder least-squares solver.
-//! * [`shapes`] — the biconcave (Evans–Fung) test shape and its exact κ, κg, Δsκ.
+//! * `shapes` (tests only) — the biconcave (Evans–Fung) test shape and its exact κ, κg, Δsκ, the
+//!   source of the bending-accuracy table in docs/validation.md.
 //! * [`proximity`] — the membrane gap of two capsules: smallest signed surface-to-surface
 //!   distance, negative when they overlap.
 //! * [`volume`] — the optional minimal-norm volume correction (reported whenever used).
@@ -59,7 +60,8 @@ pub mod juelicher;
 pub mod law;
 pub mod mesh;
 pub mod proximity;
-pub mod shapes;
+#[cfg(test)]
+pub(crate) mod shapes;
 pub mod volume;
 
 pub use bending::{Bending, Curvatures, Kappa0, Stencil};

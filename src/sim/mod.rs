@@ -11,7 +11,7 @@
 //! ```text
 //! 1. interpolate   U^n = Σ w(X^n) u^n            node velocities, stencils cached at X^n
 //! 2. forces        F^n = F_el(X^n) + F_bend(X^n) (+ triangle checks)
-//!    mobility      U^n += β P_t (F^n − a f̄^n)/(6π Ca √a)   mesh-scale mobility ([`crate::capsule::subgrid`])
+//!    mobility      U^n += β P_t (F^n − a f̄^n)/(6π Ca √a)   mesh-scale mobility ([`crate::capsule::mesh_mobility`])
 //! 3. spread        f = Σ F^n δ(x − X^n) / Ca     into Fluid::force (same stencils)
 //! 4. fluid         u^n → u^{n+1}                 SBDF2 + projection, f held over the step
 //! 5. move          X^{n+1} = X^n + Δt AB2(U^n, U^{n−1}); stencils rebuilt; wall count

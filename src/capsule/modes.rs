@@ -25,7 +25,7 @@
 //!   is stable for a real rate w = ΛΔt below 1 (Euler below 2), so `Δt_AB2 = 1/Λ`; its most
 //!   negative one is the fastest growth rate of a spatially unstable mode.
 //!   M here is the RPY tensor alone: the solver's mesh-scale mobility
-//!   ([`crate::capsule::subgrid`], not symmetric with K) is left out, so with it on the run's
+//!   ([`crate::capsule::mesh_mobility`], not symmetric with K) is left out, so with it on the run's
 //!   Λ (held and cold, reported beside) can exceed this one.
 //!
 //! Each reported mode gives its eigenvalue, the fraction of its norm along the node normals
