@@ -13,7 +13,7 @@ use capsule_view::bench;
 use capsule_view::case::Case;
 use capsule_view::checkpoint::Checkpoint;
 use capsule_view::error::Error;
-use capsule_view::log::meta::{self as log_meta, Key};
+use capsule_view::log::meta as log_meta;
 use capsule_view::log::McapSink;
 use capsule_view::record::rerun_sink::{Display, RerunSink, Target};
 use capsule_view::record::CheckpointTarget;
@@ -656,63 +656,11 @@ fn dispatch(cli: Cli) -> Result<()> {
             use capsule_view::analysis::steady;
             let criteria = steady::Criteria { window, tol_a, tol_v };
             let runs = read_capsule_logs(&mcaps)?;
-            let labels = capsule_view::analysis::summary::run_labels(&runs);
-            out!(
-                "| run | Re | Ca | forces | t end | A (window) | dA/dt | V (window) | dV/dt / V | outcome | settled at | first plateau: t, A, V | Amax (t) | volume drift (uncorrected) | min angle |"
-            );
-            out!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-            let mut lines = vec![
-                "run,re,ca,cells_per_diameter,mesh_level,force_area,t_last,a_mean,a_slope,v_mean,v_slope_rel,steady,settle_time,plateau_t,plateau_a,plateau_v,a_max,t_amax,volume_drift,min_angle"
-                    .to_string(),
-            ];
-            for ((path, log), label) in runs.iter().zip(&labels) {
-                let m = |k: Key| log.meta(k).unwrap_or_default().to_string();
-                let (re, ca, forces) = (m(Key::Re), m(Key::Ca), log.force_area());
-                let results = match steady::steady_all(log, &criteria) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        // a run too short to judge still gets its row
-                        out!("| {label} | {re} | {ca} | {forces} | — | — | — | — | — | not judged: {e} | — | — | — | — | — |");
-                        continue;
-                    }
-                };
-                for s in results {
-                    let v_slope_rel = s.v_slope / s.v_mean;
-                    let outcome = if s.steady { "steady" } else { "no steady state" };
-                    let settled = s.settle_time.map_or_else(|| "—".to_string(), |t| format!("{t:.1}"));
-                    let plateau =
-                        s.plateau.map_or_else(|| "—".to_string(), |(t, a, v)| format!("{t:.1}, {a:.4}, {v:.4}"));
-                    out!(
-                        "| {label} | {re} | {ca} | {forces} | {:.1} | {:.4} | {:+.1e} | {:.4} | {v_slope_rel:+.1e} | {outcome} | {settled} | {plateau} | {:.4} ({:.1}) | {:+.2} % | {:.1}° |",
-                        s.t_last,
-                        s.a_mean,
-                        s.a_slope,
-                        s.v_mean,
-                        s.a_max,
-                        s.t_amax,
-                        100.0 * s.volume_drift,
-                        s.min_angle
-                    );
-                    let settle_csv = s.settle_time.map_or_else(String::new, |t| format!("{t:.3}"));
-                    let plateau_csv =
-                        s.plateau.map_or_else(|| ",,".to_string(), |(t, a, v)| format!("{t:.3},{a:.6},{v:.6}"));
-                    lines.push(format!(
-                        "{},{re},{ca},{},{},{forces},{:.4},{:.6},{:.3e},{:.6},{v_slope_rel:.3e},{},{settle_csv},{plateau_csv},{:.6},{:.4},{:.4e},{:.2}",
-                        path.display(),
-                        m(Key::CellsPerDiameter),
-                        m(Key::MeshLevel),
-                        s.t_last,
-                        s.a_mean,
-                        s.a_slope,
-                        s.v_mean,
-                        s.steady,
-                        s.a_max,
-                        s.t_amax,
-                        s.volume_drift,
-                        s.min_angle
-                    ));
-                }
+            let table = steady::table(&runs, &criteria);
+            for line in &table.markdown {
+                out!("{line}");
             }
+            let lines = table.csv;
             if let Some(csv) = csv {
                 std::fs::write(&csv, lines.join("\n") + "\n").with_context(|| csv.display().to_string())?;
                 out!("wrote {}", csv.display());

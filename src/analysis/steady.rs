@@ -27,9 +27,12 @@
 //! the **plateau** (its start, A and V means), also when the final window fails. The thresholds are definitions, not fits: the slopes and
 //! the window means are always reported, so a reader can apply another.
 
+use super::summary::run_labels;
 use crate::error::{Error, Result};
+use crate::log::meta::Key;
 use crate::log::names::capsule;
 use crate::log::{Log, Series};
+use std::path::PathBuf;
 
 /// Thresholds of the steady-state test.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -199,6 +202,75 @@ pub fn steady(log: &Log, id: usize, c: &Criteria) -> Result<Steady> {
 /// The test for every capsule of a log.
 pub fn steady_all(log: &Log, c: &Criteria) -> Result<Vec<Steady>> {
     log.capsule_ids().into_iter().map(|id| steady(log, id, c)).collect()
+}
+
+/// The `steady` command's table of `runs`: one row per capsule (a run too short to judge gets a
+/// row that says why), as Markdown lines and as CSV lines (with a header).
+pub struct Table {
+    pub markdown: Vec<String>,
+    pub csv: Vec<String>,
+}
+
+/// The steady-state table of `runs` ([`Table`]), rows labelled as in the report's legends.
+pub fn table(runs: &[(PathBuf, Log)], criteria: &Criteria) -> Table {
+    let labels = run_labels(runs);
+    let mut md = vec![
+"| run | Re | Ca | forces | t end | A (window) | dA/dt | V (window) | dV/dt / V | outcome | settled at | first plateau: t, A, V | Amax (t) | volume drift (uncorrected) | min angle |".to_string(),
+"|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|".to_string(),
+    ];
+    let mut lines = vec![
+        "run,re,ca,cells_per_diameter,mesh_level,force_area,t_last,a_mean,a_slope,v_mean,v_slope_rel,steady,settle_time,plateau_t,plateau_a,plateau_v,a_max,t_amax,volume_drift,min_angle"
+            .to_string(),
+    ];
+    for ((path, log), label) in runs.iter().zip(&labels) {
+        let m = |k: Key| log.meta(k).unwrap_or_default().to_string();
+        let (re, ca, forces) = (m(Key::Re), m(Key::Ca), log.force_area());
+        let results = match steady_all(log, criteria) {
+            Ok(r) => r,
+            Err(e) => {
+                // a run too short to judge still gets its row
+                md.push(format!(
+                    "| {label} | {re} | {ca} | {forces} | — | — | — | — | — | not judged: {e} | — | — | — | — | — |"
+                ));
+                continue;
+            }
+        };
+        for s in results {
+            let v_slope_rel = s.v_slope / s.v_mean;
+            let outcome = if s.steady { "steady" } else { "no steady state" };
+            let settled = s.settle_time.map_or_else(|| "—".to_string(), |t| format!("{t:.1}"));
+            let plateau = s.plateau.map_or_else(|| "—".to_string(), |(t, a, v)| format!("{t:.1}, {a:.4}, {v:.4}"));
+            md.push(format!(
+                "| {label} | {re} | {ca} | {forces} | {:.1} | {:.4} | {:+.1e} | {:.4} | {v_slope_rel:+.1e} | {outcome} | {settled} | {plateau} | {:.4} ({:.1}) | {:+.2} % | {:.1}° |",
+                s.t_last,
+                s.a_mean,
+                s.a_slope,
+                s.v_mean,
+                s.a_max,
+                s.t_amax,
+                100.0 * s.volume_drift,
+                s.min_angle
+            ));
+            let settle_csv = s.settle_time.map_or_else(String::new, |t| format!("{t:.3}"));
+            let plateau_csv = s.plateau.map_or_else(|| ",,".to_string(), |(t, a, v)| format!("{t:.3},{a:.6},{v:.6}"));
+            lines.push(format!(
+                "{},{re},{ca},{},{},{forces},{:.4},{:.6},{:.3e},{:.6},{v_slope_rel:.3e},{},{settle_csv},{plateau_csv},{:.6},{:.4},{:.4e},{:.2}",
+                path.display(),
+                m(Key::CellsPerDiameter),
+                m(Key::MeshLevel),
+                s.t_last,
+                s.a_mean,
+                s.a_slope,
+                s.v_mean,
+                s.steady,
+                s.a_max,
+                s.t_amax,
+                s.volume_drift,
+                s.min_angle
+            ));
+        }
+    }
+    Table { markdown: md, csv: lines }
 }
 
 #[cfg(test)]
