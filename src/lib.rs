@@ -43,9 +43,11 @@
 //! * [`checkpoint`] — the run state in a versioned, checksummed file (resume).
 //! * [`diagnostics`] — pure functions of the state (fluid and capsule scalars, the mid-plane
 //!   slice).
-//! * [`record`] — Rerun and MCAP sinks; all paths and topics in [`record::paths`].
-//! * [`log`] — the run log (MCAP): its format, series names, metadata keys, writer and reader.
-//! * [`analysis`] — MCAP replay, passage metrics, run summaries, report plots, the study's figures and tables.
+//! * [`record`] — Rerun and MCAP sinks; the Rerun-only entity paths in [`record::entities`].
+//! * [`log`] — the run log (MCAP), its one home: format, series names ([`log::names`]), typed
+//!   metadata keys ([`log::meta`]), writer and reader.
+//! * [`analysis`] — passage metrics, run summaries, report plots, the study's figures and tables,
+//!   steady states.
 //! * [`sweep`] — many runs as child processes (bounded concurrency, skip complete ones, resume
 //!   interrupted ones from their checkpoints) or a Slurm job array.
 //! * [`bench`] — the step benchmark.
@@ -53,7 +55,7 @@
 //! Dependency rules: `fluid`, `membrane`, `scene` import nothing from `sim` or `record`;
 //! `membrane` knows nothing of the grid; `sim` imports neither `record` nor `checkpoint` (they
 //! implement and read [`sim::observe`]); `record` reads `diagnostics`, never solver internals,
-//! and `analysis` never imports `record`.
+//! and `analysis` never imports `record`. The full map: docs/architecture.md.
 
 pub mod analysis;
 pub mod bench;
