@@ -415,89 +415,9 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Check { case, over } => {
             let over = Overrides::from(over);
             let c = load(&case, &over)?;
-            let r = c.resolve()?;
-            out!("case {} ({}): valid", c.name, case.display());
-            if !c.description.is_empty() {
-                out!("  {}", c.description);
+            for line in c.describe(&case)? {
+                out!("{line}");
             }
-            out!("  geometry              {:?}, Re = {}", c.geometry.kind, c.physics.re);
-            out!("{r}");
-            if let Some(cap) = &c.capsule {
-                let mesh = capsule_view::membrane::Mesh::icosphere(cap.mesh_level)?;
-                let nodes = mesh.n_nodes();
-                let edge = capsule_view::membrane::geometry::edge_stats(&mesh, &mesh.positions)?.min;
-                let he = edge.max(r.h);
-                let [ce, cb] = c.numerics.membrane_cfl;
-                out!(
-                    "  capsule               Ca = {} (on Gs), {:?}, forces weighted by the {} area{}, Eb/(Gs a²) = {}, κ0 = {} /a ({} operator, {} curvature fit), mesh level {} ({nodes} nodes, shortest edge {edge:.3} a = {:.2} h)",
-                    cap.ca,
-                    cap.law,
-                    cap.force_area.name(),
-                    if cap.force_area == capsule_view::membrane::ForceArea::Current { " (the study's code)" } else { " (consistent)" },
-                    cap.bending,
-                    cap.kappa0,
-                    cap.bending_operator.name(),
-                    cap.bending_stencil.name(),
-                    cap.mesh_level,
-                    edge / r.h
-                );
-                match (&c.release, cap.position) {
-                    (Some(rel), _) => {
-                        out!(
-                            "  release               {} capsule(s) at {:?} a (Dc = {} a before the corner entrance), next one after a centroid travel of {} a; removed 2 a before the outlet",
-                            rel.count,
-                            rel.centre(),
-                            rel.distance,
-                            rel.release_travel()
-                        );
-                        if let Some(t) = rel.prerelax {
-                            out!(
-                                "  pre-relaxation        capsule and flow from a periodic duct of length {0} a run for {t} a/U0 (copied over {0} a around the release point)",
-                                rel.prerelax_length
-                            );
-                        }
-                    }
-                    (None, Some(p)) => out!("  capsule centre        {p:?} a"),
-                    (None, None) => {}
-                }
-                if c.numerics.mesh_mobility > 0.0 {
-                    out!(
-                        "  mesh-scale mobility   β = {}: nodes also move by β (I − n nᵀ)(F − a f̄)/(6π Ca √a), the sub-kernel flow of the load's mesh-scale part (numerics.mesh_mobility; in Λ below)",
-                        c.numerics.mesh_mobility
-                    );
-                } else {
-                    out!("  mesh-scale mobility   off (numerics.mesh_mobility = 0): the plain IB node velocity");
-                }
-                let bend = if cap.bending > 0.0 {
-                    format!("{:.3e}", cb * cap.ca * he.powi(3) / cap.bending)
-                } else {
-                    "none".into()
-                };
-                let heuristic = format!("elastic {:.3e}, bending {bend} a/U0", ce * cap.ca * he);
-                match c.numerics.membrane_limit {
-                    capsule_view::case::MembraneLimit::Heuristic => {
-                        out!("  membrane dt limits    heuristic: {heuristic} (at rest shape)")
-                    }
-                    capsule_view::case::MembraneLimit::Spectral => {
-                        let mut m = capsule_view::membrane::Mesh::sphere(cap.mesh_level, 1.0)?;
-                        m.set_reference_to_current();
-                        let mut caps = capsule_view::capsule::Capsule::unattached(0, cap.params(&c.numerics)?, m)?;
-                        let rate = caps.estimate_rate(r.h)?;
-                        out!(
-                            "  membrane dt limit     spectral: Λ = {rate:.3e} U0/a at the rest shape → Δt ≤ {} · 1/Λ = {:.3e} a/U0, re-estimated every {} a/U0 as the membrane loads (heuristic, not applied: {heuristic})",
-                            c.numerics.spectral_cfl,
-                            caps.dt_spectral(c.numerics.spectral_cfl),
-                            c.numerics.spectral_interval
-                        );
-                    }
-                }
-            }
-            out!(
-                "  stop                  t_end = {} a/U0, max_steps = {}, steady_tol = {:?}",
-                c.stop.t_end,
-                c.stop.max_steps,
-                c.stop.steady_tol
-            );
             Ok(())
         }
         Command::Run { case, viewer, mcap, over, t_end, plain, no_record, reliability } => {

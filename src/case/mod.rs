@@ -5,6 +5,8 @@
 //! the channel Reynolds number `Re = ρ U0 W/μ`; the solver uses `Re_a = Re/3` (W = 3a).
 //! Resolution is given as cells per capsule diameter `2a`; cells across the duct are 1.5 × that.
 
+mod describe;
+
 use crate::error::{Error, Result};
 use crate::fluid::grid::Geometry;
 use crate::scene::{self, W};
