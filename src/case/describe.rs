@@ -63,9 +63,9 @@ impl Case {
                 c.numerics.mesh_mobility
             ));
             } else {
-                lines.push(format!(
-                    "  mesh-scale mobility   off (numerics.mesh_mobility = 0): the plain IB node velocity"
-                ));
+                lines.push(
+                    "  mesh-scale mobility   off (numerics.mesh_mobility = 0): the plain IB node velocity".to_string(),
+                );
             }
             let bend = if cap.bending > 0.0 {
                 format!("{:.3e}", cb * cap.ca * he.powi(3) / cap.bending)
