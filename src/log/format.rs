@@ -105,11 +105,13 @@ pub fn for_each_message(
     Ok(false)
 }
 
-/// Whether an MCAP read error means the file ends early (a writer killed mid-record, or within
-/// the closing magic), rather than bad content. The opening magic is checked before
-/// ([`check_start`]), so a bad magic here is the end one.
+/// Whether an MCAP read error means the file ends early rather than bad content: a writer killed
+/// mid-record (end of file), within the closing magic (the opening magic is checked before,
+/// [`check_start`], so a bad magic here is the end one), or inside the chunk it was streaming (the
+/// writer patches a chunk's lengths when it closes it, so a killed one leaves a chunk that "ends
+/// in the middle of a record": seen in `hard_kill_leaves_readable_recordings`).
 pub fn is_truncation(e: &mcap::McapError) -> bool {
-    matches!(e, mcap::McapError::UnexpectedEof | mcap::McapError::BadMagic)
+    matches!(e, mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc | mcap::McapError::BadMagic)
 }
 
 /// The error of a file that is not an MCAP file: empty, or not starting with the MCAP magic
