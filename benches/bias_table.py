@@ -152,8 +152,12 @@ def main():
     elines = ["| run | against | ΔA(4) | ΔA(8) | ΔA_eq | ΔV(4) | ΔV(8) | ΔV_eq |", "|" + "---|" * 8]
     pct = lambda a, b: "—" if a is None or b is None else f"{100 * (a / b - 1):+.2f} %"
     for tag, r in by_tag.items():
-        m = re.match(r"(duct_ca[0-9.]+_re[0-9.]+)_b", tag)
+        m = re.match(r"(duct_ca[0-9.]+_re[0-9.]+)_b([0-9.]+)", tag)
         base = by_tag.get(m.group(1) + "_b0.3") if m else None
+        # a β other than 0.3 at another resolution: against β = 0.3 at that resolution
+        g = re.search(r"_g[0-9]+(L[0-9]+)?", tag)
+        if m and g and m.group(2) != "0.3":
+            base = by_tag.get(m.group(1) + "_b0.3" + g.group(0), base)
         if base is None or base is r:
             continue
         elines.append(
