@@ -185,8 +185,7 @@ pub fn is_per_capsule(name: &str) -> bool {
 
 /// The capsule id of a `capsule/<id>/…` or pair index of a `pair/<i>/…` name.
 pub fn owner(name: &str) -> Option<usize> {
-    let rest = name.strip_prefix("capsule/").or_else(|| name.strip_prefix("pair/"))?;
-    rest.split('/').next()?.parse().ok()
+    parse_capsule(name).or_else(|| parse_pair(name)).map(|(i, _)| i)
 }
 
 /// Unit and meaning of a series name, from the tables above (`("", "")` when unknown).

@@ -1,7 +1,7 @@
 //! Read an MCAP scalar log (format: [`crate::log::format`]) back into series.
 
 use crate::error::{Error, Result};
-use crate::log::format::{decode_f64ma, for_each_message};
+use crate::log::format::{decode_f64ma, for_each_message, mcap_err};
 use crate::log::{meta, names};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -125,7 +125,6 @@ pub fn series_table(path: &Path, log: &Log, names: &[String], every: usize) -> R
 pub fn read(path: impl AsRef<Path>) -> Result<Log> {
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let err = |e: mcap::McapError| Error::Mcap(format!("{}: {e}", path.display()));
     let mut log = Log::default();
     // a partial record at the end: keep what came before it
     let truncated = for_each_message(&bytes, path, |m| {
@@ -145,8 +144,11 @@ pub fn read(path: impl AsRef<Path>) -> Result<Log> {
     })?;
     log.truncated = truncated;
     let mut ours = false;
-    let records =
-        if bytes.len() < mcap::MAGIC.len() { None } else { Some(mcap::read::LinearReader::new(&bytes).map_err(err)?) };
+    let records = if bytes.len() < mcap::MAGIC.len() {
+        None
+    } else {
+        Some(mcap::read::LinearReader::new(&bytes).map_err(|e| mcap_err(path, e))?)
+    };
     for rec in records.into_iter().flatten() {
         // the reader keeps yielding the same error on a truncated file: stop at the first one
         let Ok(rec) = rec else { break };
