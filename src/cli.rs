@@ -615,103 +615,30 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             let ck = capsule_view::checkpoint::Checkpoint::read(&checkpoint)?;
             let mut sim = Simulation::resume(&case, ck.state)?;
-            let h = sim.fluid.geo.h;
+            let (h, time) = (sim.fluid.geo.h, sim.fluid.time);
             let n_caps = sim.capsules.len();
             let cap = sim.capsules.get_mut(capsule).ok_or_else(|| {
                 Error::case("--capsule", capsule, format!("an index below {n_caps} (capsules in the checkpoint)"))
             })?;
-            let p = &cap.params;
-            out!(
-                "capsule {capsule}: {} nodes, Ca {}, Eb* {}, κ0 {}, operator {:?}, stencil {:?}, force area {}, grid h {h:.4} a, t = {:.4}",
-                cap.mesh.n_nodes(), p.ca, p.eb, p.kappa0, p.operator, p.stencil, p.force_area.name(), sim.fluid.time
-            );
-            {
-                let tri = cap.mesh.triangles().to_vec();
-                let x = cap.x.clone();
-                let cap_reference = cap.mesh.reference.clone();
-                let states = cap.refresh_triangles()?;
-                let centroid = x.iter().sum::<nalgebra::Vector3<f64>>() / x.len() as f64;
-                let (t, s) = states
-                    .iter()
-                    .enumerate()
-                    .min_by(|a, b| a.1.tau1.min(a.1.tau2).total_cmp(&b.1.tau1.min(b.1.tau2)))
-                    .ok_or_else(|| Error::Geometry("no triangles".into()))?;
-                let c = tri[t].iter().map(|&i| x[i]).sum::<nalgebra::Vector3<f64>>() / 3.0 - centroid;
-                let compressed = states.iter().filter(|s| s.tau1.min(s.tau2) < 0.0).count();
-                if let Some(prefix) = &dump {
-                    let mut t_csv = String::from("triangle,dx,dy,dz,l1,l2,tau1,tau2,min_angle_deg\n");
-                    for (k, (s, nodes)) in states.iter().zip(&tri).enumerate() {
-                        let p: Vec<_> = nodes.iter().map(|&i| x[i]).collect();
-                        let c = (p[0] + p[1] + p[2]) / 3.0 - centroid;
-                        let ang = (0..3)
-                            .map(|a| (p[(a + 1) % 3] - p[a]).angle(&(p[(a + 2) % 3] - p[a])).to_degrees())
-                            .fold(f64::INFINITY, f64::min);
-                        t_csv +=
-                            &format!("{k},{},{},{},{},{},{},{},{ang}\n", c.x, c.y, c.z, s.l1, s.l2, s.tau1, s.tau2);
-                    }
-                    let mut n_csv = String::from("node,x,y,z,rx,ry,rz\n");
-                    for (i, (p, r)) in x.iter().zip(&cap_reference).enumerate() {
-                        n_csv += &format!("{i},{},{},{},{},{},{}\n", p.x, p.y, p.z, r.x, r.y, r.z);
-                    }
-                    std::fs::write(format!("{}.triangles.csv", prefix.display()), t_csv)?;
-                    std::fs::write(format!("{}.nodes.csv", prefix.display()), n_csv)?;
-                }
-                let jmin = states.iter().map(|s| s.l1 * s.l2).fold(f64::INFINITY, f64::min);
-                out!(
-                    "smallest principal tension {:.3} Gs at triangle {t} (λ1 {:.3}, λ2 {:.3}, J {:.3}; offset ({:+.2}, {:+.2}, {:+.2}) a); {compressed} of {} triangles have a negative one; smallest J {jmin:.3}",
-                    s.tau1.min(s.tau2), s.l1, s.l2, s.l1 * s.l2, c.x, c.y, c.z, states.len()
-                );
+            let [head, tension] = modes::describe_state(cap, capsule, h, time)?;
+            out!("{head}");
+            if let Some(prefix) = &dump {
+                let [triangles, nodes] = modes::state_tables(cap)?;
+                std::fs::write(format!("{}.triangles.csv", prefix.display()), triangles)?;
+                std::fs::write(format!("{}.nodes.csv", prefix.display()), nodes)?;
             }
-            out!("| part | R (rings) | force evals | asymmetry | mode | eigenvalue | normal fraction | participation | roughness | peak node (offset from centroid, a) |");
-            out!("|---|---|---|---|---|---|---|---|---|---|");
+            out!("{tension}");
+            for line in modes::SPECTRA_HEAD {
+                out!("{line}");
+            }
             for name in &parts {
                 let part = match name.as_str() {
                     "elastic" => ForcePart::Elastic,
                     "bending" => ForcePart::Bending,
                     _ => ForcePart::Total,
                 };
-                let s = modes::analyse(cap, part, count, steps, (!no_mobility).then_some(h))?;
-                let row = |m: &modes::Mode| {
-                    format!(
-                        "{:.4e} | {:.3} | {:.3} | {:.3} | {} ({:+.2}, {:+.2}, {:+.2}) |",
-                        m.value,
-                        m.normal_fraction,
-                        m.participation,
-                        m.roughness,
-                        m.peak_node,
-                        m.peak_offset[0],
-                        m.peak_offset[1],
-                        m.peak_offset[2]
-                    )
-                };
-                let head = format!("| {name} | {} | {} | {:.1e} |", s.radius, s.evaluations, s.asymmetry);
-                for (k, m) in s.lowest.iter().enumerate() {
-                    out!("{head} K_s lowest {} | {}", k + 1, row(m));
-                }
-                out!("{head} K_s highest | {}", row(&s.highest));
-                if let (Some((_, hi)), ForcePart::Total) = (&s.rates, part) {
-                    // the solver's own estimates against Lanczos: the one the run held at the
-                    // checkpoint (warm-started power iteration, 0 before any) and a cold one
-                    let held = cap.spectral_rate;
-                    cap.forget_spectrum();
-                    let cold = cap.estimate_rate(h)?;
-                    let pct = |v: f64| 100.0 * (v / hi.value - 1.0);
-                    out!(
-                        "{head} solver's estimate Λ: held by the run {held:.4e} ({:+.1} %), cold ({} iterations) {cold:.4e} ({:+.1} %), of Lanczos {:.4e} | | | | | |",
-                        pct(held),
-                        capsule_view::capsule::spectrum::COLD_ITERATIONS,
-                        pct(cold),
-                        hi.value
-                    );
-                }
-                if let Some((lo, hi)) = &s.rates {
-                    out!("{head} M K_s lowest (rate, U0/a) | {}", row(lo));
-                    out!("{head} M K_s highest (rate, U0/a) | {}", row(hi));
-                    out!(
-                        "{head} explicit AB2 limit 1/Λ | {:.3e} a/U0 (Euler 2/Λ = {:.3e}) | | | | |",
-                        1.0 / hi.value,
-                        2.0 / hi.value
-                    );
+                for row in modes::spectra_rows(cap, part, count, steps, (!no_mobility).then_some(h))? {
+                    out!("{row}");
                 }
             }
             Ok(())

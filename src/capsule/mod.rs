@@ -68,7 +68,7 @@ use crate::error::{Error, Result};
 use crate::fluid::Fluid;
 use crate::membrane::juelicher::Juelicher;
 use crate::membrane::volume::correct_volume;
-use crate::membrane::{geometry, Bending, Curvatures, Elastic, ForceArea, MembraneLaw, Mesh, TriangleState};
+use crate::membrane::{geometry, Bending, Curvatures, Elastic, ForceArea, Helfrich, MembraneLaw, Mesh, TriangleState};
 use nalgebra::{Matrix2, Matrix3, Vector3};
 
 /// Mechanical parameters of a capsule.
@@ -137,6 +137,34 @@ impl BendingOperator {
     }
 }
 
+/// The capsule's bending operator, as `params.operator` chose it, with its workspace.
+#[derive(Clone, Debug)]
+enum BendingForce {
+    /// Local fits ([`Bending`]) with their curvature workspace.
+    Fitted(Bending, Curvatures),
+    /// The energy operator ([`Juelicher`], which keeps its own workspace).
+    Energy(Juelicher),
+}
+
+impl BendingForce {
+    fn new(p: &CapsuleParams, n: usize) -> Result<BendingForce> {
+        let moduli = Helfrich::uniform(p.eb, p.kappa0)?;
+        Ok(match p.operator {
+            BendingOperator::Fitted => {
+                BendingForce::Fitted(Bending::with_moduli(moduli).with_stencil(p.stencil), Curvatures::new(n))
+            }
+            BendingOperator::Energy => BendingForce::Energy(Juelicher::with_moduli(moduli)),
+        })
+    }
+    /// Nodal bending forces at `x`, overwriting `out` (the fits on rayon threads).
+    fn forces(&mut self, mesh: &Mesh, x: &[Vector3<f64>], out: &mut [Vector3<f64>]) -> Result<()> {
+        match self {
+            BendingForce::Fitted(b, curv) => b.forces_par(mesh, x, curv, out),
+            BendingForce::Energy(j) => j.forces(mesh, x, out),
+        }
+    }
+}
+
 /// Which part of the membrane force [`Capsule::forces_at`] evaluates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ForcePart {
@@ -146,6 +174,17 @@ pub enum ForcePart {
     Bending,
     /// Both.
     Total,
+}
+
+impl ForcePart {
+    /// Its name on the command line (`modes --parts`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ForcePart::Elastic => "elastic",
+            ForcePart::Bending => "bending",
+            ForcePart::Total => "total",
+        }
+    }
 }
 
 /// Limits of the health checks.
@@ -172,11 +211,8 @@ pub struct Capsule {
     bend_force: Vec<Vector3<f64>>,
     /// Per-triangle state of the last force evaluation.
     pub triangles: Vec<TriangleState>,
-    curv: Curvatures,
     elastic: Elastic,
-    bending: Bending,
-    /// The energy-based operator, when `params.operator` asks for it.
-    energy_bending: Option<Juelicher>,
+    bending: BendingForce,
     pub stencils: Stencils,
     pub volume0: f64,
     pub near_wall: usize,
@@ -252,11 +288,8 @@ impl Capsule {
             return Err(Error::case("capsule.ca", params.ca, "a finite value > 0"));
         }
         let elastic = Elastic::new(&mesh)?.with_force_area(params.force_area);
-        let bending = Bending::new(params.eb, params.kappa0)?.with_stencil(params.stencil);
-        let energy_bending = (params.operator == BendingOperator::Energy)
-            .then(|| Juelicher::new(params.eb, params.kappa0))
-            .transpose()?;
         let n = mesh.n_nodes();
+        let bending = BendingForce::new(&params, n)?;
         let x = mesh.positions.clone();
         let volume0 = geometry::volume(&mesh, &x)?;
         let c = Capsule {
@@ -269,10 +302,8 @@ impl Capsule {
             force: vec![Vector3::zeros(); n],
             bend_force: vec![Vector3::zeros(); n],
             triangles: vec![TriangleState::default(); mesh.n_triangles()],
-            curv: Curvatures::new(n),
             elastic,
             bending,
-            energy_bending,
             stencils: Stencils::new(n),
             volume0,
             near_wall: 0,
@@ -369,11 +400,9 @@ impl Capsule {
         let elastic = start.elapsed().as_secs_f64();
         self.force_seconds = [elastic, 0.0];
         if self.params.eb > 0.0 {
-            match self.energy_bending.as_mut() {
-                Some(j) => j.forces(&self.mesh, &self.x, &mut self.bend_force),
-                None => self.bending.forces_par(&self.mesh, &self.x, &mut self.curv, &mut self.bend_force),
-            }
-            .map_err(|e| unstable(format!("capsule {}: bending failed ({e})", self.id)))?;
+            self.bending
+                .forces(&self.mesh, &self.x, &mut self.bend_force)
+                .map_err(|e| unstable(format!("capsule {}: bending failed ({e})", self.id)))?;
             for (f, b) in self.force.iter_mut().zip(&self.bend_force) {
                 *f += b;
             }
@@ -411,10 +440,7 @@ impl Capsule {
         }
         if part != ForcePart::Elastic && self.params.eb > 0.0 {
             let mut bend = vec![Vector3::zeros(); x.len()];
-            match self.energy_bending.as_mut() {
-                Some(j) => j.forces(&self.mesh, x, &mut bend)?,
-                None => self.bending.forces_par(&self.mesh, x, &mut self.curv, &mut bend)?,
-            }
+            self.bending.forces(&self.mesh, x, &mut bend)?;
             out.iter_mut().zip(&bend).for_each(|(f, b)| *f += b);
         }
         Ok(())

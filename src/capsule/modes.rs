@@ -403,6 +403,124 @@ pub fn analyse(
     Ok(Spectrum { radius: k.radius, evaluations: k.evaluations, asymmetry: k.asymmetry(), lowest, highest, rates })
 }
 
+// ---------------------------------------------------------------------------------------------
+// The `modes` command's report (text only; the command prints it and writes the dump files)
+// ---------------------------------------------------------------------------------------------
+
+/// Two lines on the state analysed: the capsule and its operators, then its most compressed
+/// triangle (the smallest principal tension, its stretches and offset, how many triangles have
+/// a negative tension, the smallest area ratio J).
+pub fn describe_state(cap: &mut Capsule, index: usize, grid_h: f64, time: f64) -> Result<[String; 2]> {
+    let p = &cap.params;
+    let head = format!(
+        "capsule {index}: {} nodes, Ca {}, Eb* {}, κ0 {}, operator {:?}, stencil {:?}, force area {}, grid h {grid_h:.4} a, t = {time:.4}",
+        cap.mesh.n_nodes(), p.ca, p.eb, p.kappa0, p.operator, p.stencil, p.force_area.name()
+    );
+    let tri = cap.mesh.triangles().to_vec();
+    let x = cap.x.clone();
+    let states = cap.refresh_triangles()?;
+    let centroid = x.iter().sum::<Vector3<f64>>() / x.len() as f64;
+    let least = |s: &crate::membrane::elastic::TriangleState| s.tau1.min(s.tau2);
+    let (t, s) = states
+        .iter()
+        .enumerate()
+        .min_by(|a, b| least(a.1).total_cmp(&least(b.1)))
+        .ok_or_else(|| Error::Geometry("no triangles".into()))?;
+    let c = tri[t].iter().map(|&i| x[i]).sum::<Vector3<f64>>() / 3.0 - centroid;
+    let compressed = states.iter().filter(|s| least(s) < 0.0).count();
+    let jmin = states.iter().map(|s| s.l1 * s.l2).fold(f64::INFINITY, f64::min);
+    let tension = format!(
+        "smallest principal tension {:.3} Gs at triangle {t} (λ1 {:.3}, λ2 {:.3}, J {:.3}; offset ({:+.2}, {:+.2}, {:+.2}) a); {compressed} of {} triangles have a negative one; smallest J {jmin:.3}",
+        least(s), s.l1, s.l2, s.l1 * s.l2, c.x, c.y, c.z, states.len()
+    );
+    Ok([head, tension])
+}
+
+/// The state as two CSV tables: the triangles (centroid offset, stretches, tensions, smallest
+/// angle) and the nodes (position, reference position).
+pub fn state_tables(cap: &mut Capsule) -> Result<[String; 2]> {
+    let tri = cap.mesh.triangles().to_vec();
+    let x = cap.x.clone();
+    let reference = cap.mesh.reference.clone();
+    let states = cap.refresh_triangles()?;
+    let centroid = x.iter().sum::<Vector3<f64>>() / x.len() as f64;
+    let mut triangles = String::from("triangle,dx,dy,dz,l1,l2,tau1,tau2,min_angle_deg\n");
+    for (k, (s, nodes)) in states.iter().zip(&tri).enumerate() {
+        let p: Vec<_> = nodes.iter().map(|&i| x[i]).collect();
+        let c = (p[0] + p[1] + p[2]) / 3.0 - centroid;
+        let ang = (0..3)
+            .map(|a| (p[(a + 1) % 3] - p[a]).angle(&(p[(a + 2) % 3] - p[a])).to_degrees())
+            .fold(f64::INFINITY, f64::min);
+        triangles += &format!("{k},{},{},{},{},{},{},{},{ang}\n", c.x, c.y, c.z, s.l1, s.l2, s.tau1, s.tau2);
+    }
+    let mut nodes = String::from("node,x,y,z,rx,ry,rz\n");
+    for (i, (p, r)) in x.iter().zip(&reference).enumerate() {
+        nodes += &format!("{i},{},{},{},{},{},{}\n", p.x, p.y, p.z, r.x, r.y, r.z);
+    }
+    Ok([triangles, nodes])
+}
+
+/// Head of the spectra table ([`spectra_rows`] gives its rows, part by part).
+pub const SPECTRA_HEAD: [&str; 2] = [
+    "| part | R (rings) | force evals | asymmetry | mode | eigenvalue | normal fraction | participation | roughness | peak node (offset from centroid, a) |",
+    "|---|---|---|---|---|---|---|---|---|---|",
+];
+
+/// The rows of one force part: the lowest `count` and the highest eigenvalue of K_s, and for
+/// the total force with `grid_h` the solver's own estimates of Λ (the one the run held and a
+/// cold one) against Lanczos, the extremes of M K_s and the explicit AB2 limit 1/Λ.
+pub fn spectra_rows(
+    cap: &mut Capsule,
+    part: ForcePart,
+    count: usize,
+    steps: usize,
+    grid_h: Option<f64>,
+) -> Result<Vec<String>> {
+    let s = analyse(cap, part, count, steps, grid_h)?;
+    let row = |m: &Mode| {
+        format!(
+            "{:.4e} | {:.3} | {:.3} | {:.3} | {} ({:+.2}, {:+.2}, {:+.2}) |",
+            m.value,
+            m.normal_fraction,
+            m.participation,
+            m.roughness,
+            m.peak_node,
+            m.peak_offset[0],
+            m.peak_offset[1],
+            m.peak_offset[2]
+        )
+    };
+    let head = format!("| {} | {} | {} | {:.1e} |", part.name(), s.radius, s.evaluations, s.asymmetry);
+    let mut rows: Vec<String> =
+        s.lowest.iter().enumerate().map(|(k, m)| format!("{head} K_s lowest {} | {}", k + 1, row(m))).collect();
+    rows.push(format!("{head} K_s highest | {}", row(&s.highest)));
+    if let (Some((_, hi)), ForcePart::Total, Some(h)) = (&s.rates, part, grid_h) {
+        // the solver's own estimates against Lanczos: the one the run held at the checkpoint
+        // (warm-started power iteration, 0 before any) and a cold one
+        let held = cap.spectral_rate;
+        cap.forget_spectrum();
+        let cold = cap.estimate_rate(h)?;
+        let pct = |v: f64| 100.0 * (v / hi.value - 1.0);
+        rows.push(format!(
+            "{head} solver's estimate Λ: held by the run {held:.4e} ({:+.1} %), cold ({} iterations) {cold:.4e} ({:+.1} %), of Lanczos {:.4e} | | | | | |",
+            pct(held),
+            spectrum::COLD_ITERATIONS,
+            pct(cold),
+            hi.value
+        ));
+    }
+    if let Some((lo, hi)) = &s.rates {
+        rows.push(format!("{head} M K_s lowest (rate, U0/a) | {}", row(lo)));
+        rows.push(format!("{head} M K_s highest (rate, U0/a) | {}", row(hi)));
+        rows.push(format!(
+            "{head} explicit AB2 limit 1/Λ | {:.3e} a/U0 (Euler 2/Λ = {:.3e}) | | | | |",
+            1.0 / hi.value,
+            2.0 / hi.value
+        ));
+    }
+    Ok(rows)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -188,36 +188,23 @@ impl Kappa0 {
     }
 }
 
-/// Helfrich bending with modulus `eb` and spontaneous curvature κ0.
+/// The Helfrich moduli that both bending operators ([`Bending`], [`super::juelicher::Juelicher`])
+/// share: the bending modulus Eb* = Eb/(Gs a²) ≥ 0 and the spontaneous curvature κ0.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Bending {
+pub struct Helfrich {
     eb: f64,
     kappa0: Kappa0,
-    stencil: Stencil,
 }
 
-impl Bending {
-    /// Bending with one κ0 for all nodes.
-    pub fn new(eb: f64, kappa0: f64) -> Result<Bending> {
-        Bending::with_kappa0(eb, Kappa0::Uniform(kappa0))
+impl Helfrich {
+    /// Modulus `eb` with one κ0 for all nodes.
+    pub fn uniform(eb: f64, kappa0: f64) -> Result<Helfrich> {
+        Helfrich::new(eb, Kappa0::Uniform(kappa0))
     }
-    /// Bending with a per-node κ0 (its length is checked against the mesh at evaluation).
-    pub fn per_node(eb: f64, kappa0: Vec<f64>) -> Result<Bending> {
-        Bending::with_kappa0(eb, Kappa0::PerNode(kappa0))
-    }
-    /// Bending with the given κ0.
-    pub fn with_kappa0(eb: f64, kappa0: Kappa0) -> Result<Bending> {
+    /// Modulus `eb` with the given κ0 (a per-node κ0 is checked against the mesh at evaluation).
+    pub fn new(eb: f64, kappa0: Kappa0) -> Result<Helfrich> {
         kappa0.validate(eb)?;
-        Ok(Bending { eb, kappa0, stencil: Stencil::default() })
-    }
-    /// The same bending with another curvature stencil.
-    pub fn with_stencil(mut self, stencil: Stencil) -> Bending {
-        self.stencil = stencil;
-        self
-    }
-    /// Curvature stencil.
-    pub fn stencil(&self) -> Stencil {
-        self.stencil
+        Ok(Helfrich { eb, kappa0 })
     }
     /// Bending modulus.
     pub fn eb(&self) -> f64 {
@@ -232,16 +219,51 @@ impl Bending {
     pub fn kappa0_at(&self, i: usize) -> f64 {
         self.kappa0.at(i)
     }
+    /// Check a per-node κ0 against the node count `n`; `who` names the operator in the error.
+    pub(crate) fn check_len(&self, n: usize, who: &str) -> Result<()> {
+        self.kappa0.check_len(n, who)
+    }
+}
+
+/// Helfrich bending by local fits of the curvatures, with moduli [`Helfrich`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bending {
+    moduli: Helfrich,
+    stencil: Stencil,
+}
+
+impl Bending {
+    /// Bending with modulus `eb` and one κ0 for all nodes, on the default stencil.
+    pub fn new(eb: f64, kappa0: f64) -> Result<Bending> {
+        Ok(Bending::with_moduli(Helfrich::uniform(eb, kappa0)?))
+    }
+    /// Bending with the given moduli, on the default stencil.
+    pub fn with_moduli(moduli: Helfrich) -> Bending {
+        Bending { moduli, stencil: Stencil::default() }
+    }
+    /// The same bending with another curvature stencil.
+    pub fn with_stencil(mut self, stencil: Stencil) -> Bending {
+        self.stencil = stencil;
+        self
+    }
+    /// Curvature stencil.
+    pub fn stencil(&self) -> Stencil {
+        self.stencil
+    }
+    /// Its moduli.
+    pub fn moduli(&self) -> &Helfrich {
+        &self.moduli
+    }
     fn check_kappa0(&self, n: usize) -> Result<()> {
-        self.kappa0.check_len(n, "bending")
+        self.moduli.check_len(n, "bending")
     }
 
     /// Normal force per unit area at node i from its curvatures:
     /// `2 Eb (Δsκ + 2 (κ − κ0)(κ² − κg + κ0 κ))` (along the outward normal).
     #[inline]
     pub fn pressure_at(&self, curv: &Curvatures, i: usize) -> f64 {
-        let (k, kg, k0) = (curv.kappa[i], curv.kappa_g[i], self.kappa0_at(i));
-        2.0 * self.eb * (curv.lap_kappa[i] + 2.0 * (k - k0) * (k * k - kg + k0 * k))
+        let (k, kg, k0) = (curv.kappa[i], curv.kappa_g[i], self.moduli.kappa0_at(i));
+        2.0 * self.moduli.eb * (curv.lap_kappa[i] + 2.0 * (k - k0) * (k * k - kg + k0 * k))
     }
 
     /// Nodal bending forces (overwriting `out`) from already computed curvatures.
@@ -249,7 +271,7 @@ impl Bending {
         let n = out.len();
         curv.check(n)?;
         self.check_kappa0(n)?;
-        if self.eb == 0.0 {
+        if self.moduli.eb == 0.0 {
             out.fill(Vector3::zeros());
             return Ok(());
         }
@@ -269,7 +291,7 @@ impl Bending {
         out: &mut [Vector3<f64>],
     ) -> Result<()> {
         check_len(mesh, x.len(), out.len())?;
-        if self.eb == 0.0 {
+        if self.moduli.eb == 0.0 {
             out.fill(Vector3::zeros());
             return Ok(());
         }
@@ -286,7 +308,7 @@ impl Bending {
         out: &mut [Vector3<f64>],
     ) -> Result<()> {
         check_len(mesh, x.len(), out.len())?;
-        if self.eb == 0.0 {
+        if self.moduli.eb == 0.0 {
             out.fill(Vector3::zeros());
             return Ok(());
         }
@@ -304,17 +326,17 @@ impl Bending {
         let n = curv.len();
         curv.check(n)?;
         self.check_kappa0(n)?;
-        if self.eb == 0.0 {
+        if self.moduli.eb == 0.0 {
             return Ok(0.0);
         }
-        let s: f64 = (0..n).map(|i| (curv.kappa[i] - self.kappa0_at(i)).powi(2) * curv.area[i]).sum();
-        Ok(2.0 * self.eb * s)
+        let s: f64 = (0..n).map(|i| (curv.kappa[i] - self.moduli.kappa0_at(i)).powi(2) * curv.area[i]).sum();
+        Ok(2.0 * self.moduli.eb * s)
     }
 
     /// Bending energy at positions `x` (`curv` is the workspace; untouched when Eb = 0).
     pub fn energy(&self, mesh: &Mesh, x: &[Vector3<f64>], curv: &mut Curvatures) -> Result<f64> {
         check_len(mesh, x.len(), mesh.n_nodes())?;
-        if self.eb == 0.0 {
+        if self.moduli.eb == 0.0 {
             return Ok(0.0);
         }
         curvatures(mesh, x, self.stencil, curv)?;
@@ -796,7 +818,7 @@ mod tests {
         let n = m.n_nodes();
         let (mut c1, mut c2) = (Curvatures::new(n), Curvatures::new(n));
         let b = Bending::new(0.02, -1.0).unwrap();
-        let bp = Bending::per_node(0.02, vec![-1.0; n]).unwrap();
+        let bp = Bending::with_moduli(Helfrich::new(0.02, Kappa0::PerNode(vec![-1.0; n])).unwrap());
         let (mut f1, mut f2) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
         b.forces(&m, &m.positions, &mut c1, &mut f1).unwrap();
         bp.forces_par(&m, &m.positions, &mut c2, &mut f2).unwrap();
@@ -804,7 +826,7 @@ mod tests {
         assert_eq!(c1.lap_kappa, c2.lap_kappa);
         assert_eq!(b.energy_from(&c1).unwrap(), bp.energy_from(&c2).unwrap());
         // wrong sizes are errors, not panics
-        let short = Bending::per_node(0.02, vec![-1.0; n - 1]).unwrap();
+        let short = Bending::with_moduli(Helfrich::new(0.02, Kappa0::PerNode(vec![-1.0; n - 1])).unwrap());
         assert!(short.forces(&m, &m.positions, &mut c1, &mut f1).is_err());
         assert!(b.forces(&m, &m.positions[1..], &mut c1, &mut f1).is_err());
         assert!(b.forces(&m, &m.positions, &mut Curvatures::new(3), &mut f1).is_err());

@@ -49,7 +49,7 @@
 
 use nalgebra::Vector3;
 
-use super::bending::Kappa0;
+use super::bending::Helfrich;
 use super::mesh::Mesh;
 use crate::error::{Error, Result};
 
@@ -57,11 +57,10 @@ fn geometry_error(message: impl Into<String>) -> Error {
     Error::Geometry(message.into())
 }
 
-/// Jülicher-type bending with modulus `eb` and spontaneous curvature κ0.
+/// Jülicher-type bending with moduli [`Helfrich`] (modulus Eb, spontaneous curvature κ0).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Juelicher {
-    eb: f64,
-    kappa0: Kappa0,
+    moduli: Helfrich,
     /// ∂E/∂L_i per node (workspace of [`Juelicher::forces`]).
     de_dl: Vec<f64>,
     /// ∂E/∂A_i per node (workspace of [`Juelicher::forces`]).
@@ -119,34 +118,20 @@ fn check_len(mesh: &Mesh, nx: usize, nout: usize) -> Result<()> {
 }
 
 impl Juelicher {
-    /// Bending with one κ0 for all nodes.
+    /// Bending with modulus `eb` and one κ0 for all nodes.
     pub fn new(eb: f64, kappa0: f64) -> Result<Juelicher> {
-        Juelicher::with_kappa0(eb, Kappa0::Uniform(kappa0))
+        Ok(Juelicher::with_moduli(Helfrich::uniform(eb, kappa0)?))
     }
-    /// Bending with a per-node κ0 (its length is checked against the mesh at evaluation).
-    pub fn per_node(eb: f64, kappa0: Vec<f64>) -> Result<Juelicher> {
-        Juelicher::with_kappa0(eb, Kappa0::PerNode(kappa0))
+    /// Bending with the given moduli.
+    pub fn with_moduli(moduli: Helfrich) -> Juelicher {
+        Juelicher { moduli, de_dl: Vec::new(), de_da: Vec::new() }
     }
-    /// Bending with the given κ0.
-    pub fn with_kappa0(eb: f64, kappa0: Kappa0) -> Result<Juelicher> {
-        kappa0.validate(eb)?;
-        Ok(Juelicher { eb, kappa0, de_dl: Vec::new(), de_da: Vec::new() })
-    }
-    /// Bending modulus.
-    pub fn eb(&self) -> f64 {
-        self.eb
-    }
-    /// Spontaneous curvature.
-    pub fn kappa0(&self) -> &Kappa0 {
-        &self.kappa0
-    }
-    /// κ0 at node `i`.
-    #[inline]
-    pub fn kappa0_at(&self, i: usize) -> f64 {
-        self.kappa0.at(i)
+    /// Its moduli.
+    pub fn moduli(&self) -> &Helfrich {
+        &self.moduli
     }
     fn check_kappa0(&self, n: usize) -> Result<()> {
-        self.kappa0.check_len(n, "Jülicher bending")
+        self.moduli.check_len(n, "Jülicher bending")
     }
 
     /// Discrete mean curvature `κ_i = L_i / A_i` per node, into `out` (one value per node).
@@ -163,16 +148,16 @@ impl Juelicher {
     pub fn energy(&self, mesh: &Mesh, x: &[Vector3<f64>]) -> Result<f64> {
         check_len(mesh, x.len(), mesh.n_nodes())?;
         self.check_kappa0(x.len())?;
-        if self.eb == 0.0 {
+        if self.moduli.eb() == 0.0 {
             return Ok(0.0);
         }
         let mut s = 0.0;
         for i in 0..x.len() {
             let (l, a) = node_la(mesh, x, i)?;
-            let d = l - self.kappa0_at(i) * a;
+            let d = l - self.moduli.kappa0_at(i) * a;
             s += d * d / a;
         }
-        Ok(2.0 * self.eb * s)
+        Ok(2.0 * self.moduli.eb() * s)
     }
 
     /// Nodal forces `−∂E/∂x` at positions `x`, overwriting `out`.
@@ -181,10 +166,10 @@ impl Juelicher {
         check_len(mesh, n, out.len())?;
         self.check_kappa0(n)?;
         out.fill(Vector3::zeros());
-        if self.eb == 0.0 {
+        if self.moduli.eb() == 0.0 {
             return Ok(());
         }
-        let eb = self.eb;
+        let eb = self.moduli.eb();
         let mut de_dl = std::mem::take(&mut self.de_dl);
         let mut de_da = std::mem::take(&mut self.de_da);
         de_dl.resize(n, 0.0);
@@ -206,7 +191,7 @@ impl Juelicher {
     ) -> Result<()> {
         for i in 0..x.len() {
             let (l, a) = node_la(mesh, x, i)?;
-            let k0 = self.kappa0_at(i);
+            let k0 = self.moduli.kappa0_at(i);
             let d = l - k0 * a;
             de_dl[i] = 4.0 * eb * d / a;
             de_da[i] = -2.0 * eb * (2.0 * k0 * d / a + d * d / (a * a));
@@ -261,7 +246,7 @@ impl Juelicher {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::membrane::bending::{Bending, Curvatures};
+    use crate::membrane::bending::{Bending, Curvatures, Kappa0};
     use std::f64::consts::PI;
 
     /// Small deterministic generator (xorshift64*), uniform in [−1, 1).
@@ -458,13 +443,13 @@ mod tests {
         assert_eq!(b.energy(&m, &m.positions).unwrap(), 0.0);
         // per-node κ0 equals the uniform one
         let mut u = Juelicher::new(0.3, -1.0).unwrap();
-        let mut p = Juelicher::per_node(0.3, vec![-1.0; n]).unwrap();
+        let mut p = Juelicher::with_moduli(Helfrich::new(0.3, Kappa0::PerNode(vec![-1.0; n])).unwrap());
         let mut f2 = vec![Vector3::zeros(); n];
         u.forces(&m, &m.positions, &mut f).unwrap();
         p.forces(&m, &m.positions, &mut f2).unwrap();
         assert_eq!(f, f2);
         assert_eq!(u.energy(&m, &m.positions).unwrap(), p.energy(&m, &m.positions).unwrap());
-        let mut short = Juelicher::per_node(0.3, vec![-1.0; n - 1]).unwrap();
+        let mut short = Juelicher::with_moduli(Helfrich::new(0.3, Kappa0::PerNode(vec![-1.0; n - 1])).unwrap());
         assert!(short.forces(&m, &m.positions, &mut f).is_err());
         assert!(u.forces(&m, &m.positions[1..], &mut f).is_err());
         assert!(u.curvature(&m, &m.positions, &mut [0.0; 3]).is_err());

@@ -64,7 +64,7 @@ pub mod proximity;
 pub(crate) mod shapes;
 pub mod volume;
 
-pub use bending::{Bending, Curvatures, Kappa0, Stencil};
+pub use bending::{Bending, Curvatures, Helfrich, Kappa0, Stencil};
 pub use elastic::{Elastic, ForceArea, TriangleState};
 pub use law::{MembraneLaw, NeoHookean, Skalak, SurfaceLaw};
 pub use mesh::Mesh;

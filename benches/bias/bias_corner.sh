@@ -3,7 +3,7 @@
 # the study's numerics as the study cases carry them (forces × J, one-ring fit, per-step volume
 # correction, β = 0.3, the CFL step, 32/L4, --mirror-z), for the single capsule at Ca 0.35:
 #
-#   benches/bias_corner.sh TAG...
+#   benches/bias/bias_corner.sh TAG...
 #
 # Tags (each one `capsule-view sweep` of one case, one thread unless RAYON_NUM_THREADS is set):
 #   b0.3     the study's numerics (the baseline again, with every series of this build)
@@ -16,7 +16,7 @@
 # recording and checkpoints in recordings/bias_corner/<tag>/; rerunning a tag resumes it from its
 # checkpoint or skips it when done (the sweep's own bookkeeping).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 bin=${CAPSULE_VIEW:-target/release/capsule-view}
 export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-1}
 for tag in "$@"; do

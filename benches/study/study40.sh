@@ -3,12 +3,12 @@
 # files now carry them (forces × J, the one-ring curvature fit, per-step volume correction,
 # β = 0.3, half grid, 32/L4): the 12 singles at Ca 0.25 and 0.35, the 9 pairs at Ca 0.35, the 4
 # trains at Ca 0.25 and 0.35, and two Ca 0.15 singles (Re 1 and 50) to see whether the rest of
-# the study moves. Resumable like benches/study32.sh: rerun the same command after an
+# the study moves. Resumable like benches/study/study32.sh: rerun the same command after an
 # interruption; each case that ends leaves its compact log and marker in docs/results/study40/
 # (commit them). Order: the Re 50 singles first (≈ 30 min each here), the trains last
 # (≈ 40 min each). `--jobs 2` runs two cases side by side, one thread each.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 BIN=${CAPSULE_VIEW:-target/release/capsule-view}
 cases=()
 for re in 50 37.5 25 12.5 1 0.01; do

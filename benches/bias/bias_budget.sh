@@ -3,14 +3,14 @@
 # the study's numerics at 32/L4 (half grid, forces × J, one-ring curvature fit, per-step volume
 # correction, β = 0.3, the CFL step), for capsule/0 of cases/duct_capsule_ca{CA}_re{RE}.toml.
 #
-#   benches/bias_budget.sh GROUP...        # groups below, run in the order given
+#   benches/bias/bias_budget.sh GROUP...        # groups below, run in the order given
 #
 # Each run is `capsule-view run` with `--set` overrides, one thread (RAYON_NUM_THREADS=1 unless
 # set), into recordings/bias/<tag>.{mcap,rrd,log} (OUT=DIR elsewhere); a run whose .mcap and
 # .done exist is skipped, so the script resumes after an interruption, and a run that another
 # instance has under way (its .lock folder; delete a stale one) is skipped, so two instances may
 # run different groups side by side. A run that stops on a
-# numerical limit (a fold) is an outcome: its .done says so. Tables: benches/bias_table.py.
+# numerical limit (a fold) is an outcome: its .done says so. Tables: benches/bias/bias_table.py.
 #
 # Groups:
 #   beta     β ∈ {0, 0.03, 0.1, 0.3, 1} at Ca {0.35, 0.25} × Re {50, 1}, to t = 30
@@ -28,7 +28,7 @@
 #   angle    the mesh's health with the unstretched smallest angle (a series newer than the runs
 #            above): β = 0.3 to t = 60 and β = 0 to t = 30 (or its stop), Ca 0.35, Re {50, 1}
 set -uo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 bin=${CAPSULE_VIEW:-target/release/capsule-view}
 out=${OUT:-recordings/bias}
 export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-1}

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Issue 22: the study's 18 pairs (Ca 0.15, 0.35 × Re 50, 25, 0.01 × d0 1, 0.5, 0.25) at 32 cells
-# per diameter, 2562-node membranes, study weighting, half grid, like benches/study32.sh (whose
+# per diameter, 2562-node membranes, study weighting, half grid, like benches/study/study32.sh (whose
 # single capsules at the same Re and Ca give the pairs' Veq normalisation in `report`).
 # Resumable: rerun after an interruption; results in docs/results/pairs32/ (commit them).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 BIN=${CAPSULE_VIEW:-target/release/capsule-view}
 cases=()
 for re in 50 25 0.01; do

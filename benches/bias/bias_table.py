@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Issue 40, item 2: tables of the duct bias budget (benches/bias_budget.sh).
+"""Issue 40, item 2: tables of the duct bias budget (benches/bias/bias_budget.sh).
 
-    benches/bias_table.py [DIR] [--out OUTDIR]
+    benches/bias/bias_table.py [DIR] [--out OUTDIR]
 
 reads every DIR/<tag>.mcap (default recordings/bias) through `capsule-view series` and writes
 OUTDIR/duct_budget.{md,csv} (default docs/results/bias) and OUTDIR/effects.md (each run against

@@ -3,7 +3,7 @@
 neighbourhood's stretch removed (`min_angle_unstretched`), for each log given: the value at
 t = 5, the smallest value after it (and when), and their ratio (the criterion: ≥ 0.8).
 
-    benches/angle_health.py LOG.mcap... [--out FILE.md]
+    benches/bias/angle_health.py LOG.mcap... [--out FILE.md]
 
 Reads the series through `capsule-view series` (CAPSULE_VIEW, default target/release/capsule-view).
 """

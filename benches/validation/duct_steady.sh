@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Straight-duct steady states under both force weightings (docs/validation.md §10).
 #
-#   benches/duct_steady.sh CPD LEVEL T_END "CA..." "RE..." "FORCE_AREA..." [VARIANT]
+#   benches/validation/duct_steady.sh CPD LEVEL T_END "CA..." "RE..." "FORCE_AREA..." [VARIANT]
 #
 # runs cases/duct_capsule_ca{CA}_re{RE}.toml on the half grid (--mirror-z; the capsule is
 # centred on z = 0) at CPD cells per diameter and membrane level LEVEL to T_END, one run after
@@ -11,9 +11,9 @@
 #   nobend  capsule.bending = 0 (the boundary-integral literature's membrane)
 #   study   the study's own numerics: one-ring curvature stencil, per-step volume correction,
 #           Δt ≤ DT_MAX (default 1e-3)
-# Example: benches/duct_steady.sh 16 4 30 "0.075 0.15 0.25 0.35" "1 50" "reference current"
+# Example: benches/validation/duct_steady.sh 16 4 30 "0.075 0.15 0.25 0.35" "1 50" "reference current"
 set -uo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 cpd=$1 level=$2 tend=$3 cas=$4 res=$5 areas=$6 bend=${7:-}
 bin=${CAPSULE_VIEW:-target/release/capsule-view}
 out=${OUT:-recordings/steady}

@@ -2,7 +2,7 @@
 """Issue 40, item 2: the corner budget table. Every passage metric of each variant in
 docs/results/bias/corner_<tag>/ against the baseline (corner_b0.3), in per cent.
 
-    benches/corner_budget.py [--out docs/results/bias/corner_budget.md]
+    benches/bias/corner_budget.py [--out docs/results/bias/corner_budget.md]
 
 Runs `capsule-view report` (CAPSULE_VIEW, default target/release/capsule-view) on the logs into a
 temporary folder and reads its summary.csv.
