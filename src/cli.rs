@@ -15,7 +15,7 @@ use capsule_view::checkpoint::Checkpoint;
 use capsule_view::error::Error;
 use capsule_view::log::meta as log_meta;
 use capsule_view::log::McapSink;
-use capsule_view::record::rerun_sink::{Display, RerunSink, Target};
+use capsule_view::record::rerun_sink::{self, Display, RerunSink, Target};
 use capsule_view::record::CheckpointTarget;
 use capsule_view::record::Recorders;
 use capsule_view::sim::{Profile, Progress, Simulation, StopReason};
@@ -256,6 +256,11 @@ struct ViewerArgs {
     /// Stream to a running viewer, e.g. 127.0.0.1:9876 or rerun+http://host:port/proxy.
     #[arg(long)]
     connect: Option<String>,
+    /// Open the layout on this tab instead of its group's first (repeatable, one per tab group),
+    /// e.g. "Membrane health", "Fluid and solver", "Case"; a name the layout lacks is an error
+    /// that lists the tabs.
+    #[arg(long, value_name = "NAME")]
+    open_tab: Vec<String>,
 }
 
 impl ViewerArgs {
@@ -438,7 +443,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                 refuse_existing(p, "the Rerun recording", force)?;
             }
             let log = capsule_view::log::read(&mcap)?;
-            let s = capsule_view::record::from_log::to_rerun(&log, &target)?;
+            let s = capsule_view::record::from_log::to_rerun(&log, &target, &viewer.open_tab)?;
             out!(
                 "replayed {} series ({} samples), {} outline frames, {} passage(s) marked{}",
                 s.series,
@@ -489,31 +494,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             let start = std::time::Instant::now();
             let results = sweep::run(&exe, &list, jobs, &over, Some(checkpoint_every), results.as_deref(), &interrupt)?;
             let failed = results.iter().filter(|(_, o)| matches!(o, sweep::Outcome::Failed { .. })).count();
-            let stopped = results.iter().filter(|(_, o)| o.is_stopped()).count();
             let interrupted = results.iter().filter(|(_, o)| o.is_interrupted()).count();
-            let mut table =
-                String::from("| case | outcome | wall time, all parts [s] | peak memory [MB] |\n|---|---|---|---|\n");
-            for (job, (name, o)) in list.iter().zip(&results) {
-                // a case skipped on its committed results has its marker there
-                let marker = match o {
-                    sweep::Outcome::Skipped { marker, .. } => marker,
-                    _ => &job.done,
-                };
-                let (wall, peak) = match o {
-                    // no marker yet: the parts so far
-                    sweep::Outcome::Interrupted { .. } => (sweep::parts_wall(job), None),
-                    _ => sweep::recorded_costs(marker),
-                };
-                let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
-                table.push_str(&format!("| {name} | {} | {} | {} |\n", o.describe(), f(wall), f(peak)));
-            }
-            table.push_str(&format!(
-                "\n{} cases: {} stopped on a limit, {interrupted} interrupted or not started, {failed} failed; \
-                 sweep wall time {:.1} s\n",
-                results.len(),
-                stopped,
-                start.elapsed().as_secs_f64()
-            ));
+            let table = sweep::summary_table(&list, &results, start.elapsed().as_secs_f64());
             print!("{table}");
             let summary = out.join("sweep-summary.md");
             // a sweep that only skipped committed cases has not made OUT
@@ -874,6 +856,11 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
         mcap_path = Some(mcap.clone().unwrap_or_else(|| rrd.as_ref().unwrap_or(&default_rrd).with_extension("mcap")));
         target = Some(t);
     }
+    let display = Display {
+        open_tabs: sinks.as_ref().map(|s| s.viewer.open_tab.clone()).unwrap_or_default(),
+        ..Display::from_case(case)
+    };
+    rerun_sink::check_open_tabs(&display)?;
     let ckpt_path = rel
         .checkpoint
         .clone()
@@ -908,7 +895,7 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
     }
     if let (Some(target), Some(mp)) = (&target, &mcap_path) {
         let live = !matches!(target, Target::Save(_));
-        rec.rerun = match RerunSink::open(target, &case.name, Display::from_case(case)) {
+        rec.rerun = match RerunSink::open(target, &case.name, display) {
             Ok(r) => Some(r),
             Err(e) if live => {
                 eprintln!("warning: no Rerun viewer ({e}); the run goes on and writes the MCAP log only");

@@ -378,6 +378,36 @@ impl Progress {
     }
 }
 
+/// The sweep's summary (Markdown, as printed and written to `OUT/sweep-summary.md`): one row per
+/// case (outcome, wall time of all its parts, peak memory, from its marker; a case skipped on
+/// committed results reads the marker there, an interrupted one sums the parts so far), then
+/// the counts and the sweep's own wall time `wall` (s).
+pub fn summary_table(list: &[Job], results: &[(String, Outcome)], wall: f64) -> String {
+    let failed = results.iter().filter(|(_, o)| matches!(o, Outcome::Failed { .. })).count();
+    let stopped = results.iter().filter(|(_, o)| o.is_stopped()).count();
+    let interrupted = results.iter().filter(|(_, o)| o.is_interrupted()).count();
+    let mut table =
+        String::from("| case | outcome | wall time, all parts [s] | peak memory [MB] |\n|---|---|---|---|\n");
+    for (job, (name, o)) in list.iter().zip(results) {
+        let marker = match o {
+            Outcome::Skipped { marker, .. } => marker,
+            _ => &job.done,
+        };
+        let (wall, peak) = match o {
+            Outcome::Interrupted { .. } => (parts_wall(job), None),
+            _ => recorded_costs(marker),
+        };
+        let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
+        table.push_str(&format!("| {name} | {} | {} | {} |\n", o.describe(), f(wall), f(peak)));
+    }
+    table.push_str(&format!(
+        "\n{} cases: {stopped} stopped on a limit, {interrupted} interrupted or not started, {failed} failed; \
+         sweep wall time {wall:.1} s\n",
+        results.len()
+    ));
+    table
+}
+
 /// Run the jobs, at most `jobs` at a time, with one progress bar per running case and an
 /// overall bar with the sweep's ETA. `exe` is the capsule-view executable; with
 /// `checkpoint_every` every run writes a checkpoint each that many a/U0 of simulated time

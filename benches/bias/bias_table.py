@@ -154,9 +154,10 @@ def main():
     for tag, r in by_tag.items():
         m = re.match(r"(duct_ca[0-9.]+_re[0-9.]+)_b([0-9.]+)", tag)
         base = by_tag.get(m.group(1) + "_b0.3") if m else None
-        # a β other than 0.3 at another resolution: against β = 0.3 at that resolution
+        # any other choice at another resolution (a β other than 0.3, the two-ring fit): against
+        # β = 0.3 at that resolution; the resolution's own base run against the 32/L4 base
         g = re.search(r"_g[0-9]+(L[0-9]+)?", tag)
-        if m and g and m.group(2) != "0.3":
+        if m and g and tag != m.group(1) + "_b0.3" + g.group(0):
             base = by_tag.get(m.group(1) + "_b0.3" + g.group(0), base)
         if base is None or base is r:
             continue

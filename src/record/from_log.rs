@@ -64,8 +64,9 @@ fn send_series(rec: &RecordingStream, name: &str, s: &Series) -> Result<()> {
     Ok(())
 }
 
-/// Replay `log` into a recording at `target`.
-pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
+/// Replay `log` into a recording at `target`, its layout opening on the tabs `open_tabs` names
+/// ([`rerun_sink::check_open_tabs`]).
+pub fn to_rerun(log: &Log, target: &Target, open_tabs: &[String]) -> Result<ReplayStats> {
     let ids = log.capsule_ids();
     let display = Display {
         speed_range: [0.0, 2.2],
@@ -76,7 +77,9 @@ pub fn to_rerun(log: &Log, target: &Target) -> Result<ReplayStats> {
         arrow_spacing: 0.0,
         normals: false,
         capsules: ids.last().map_or(0, |&i| i + 1),
+        open_tabs: open_tabs.to_vec(),
     };
+    rerun_sink::check_open_tabs(&display)?;
     let case = log.meta(Key::Case).unwrap_or("log");
     let (rec, live) = rerun_sink::open_stream(target, &format!("{case}.replay"), rerun_sink::blueprint(&display))?;
     let mut stats = ReplayStats::default();

@@ -60,6 +60,9 @@ pub struct Display {
     pub normals: bool,
     /// Capsules the layout has panels for (ids 0..capsules).
     pub capsules: usize,
+    /// Tabs the layout opens on, by name (`--open-tab`; [`layout_tabs`] lists them); each
+    /// other tab group opens on its first tab.
+    pub open_tabs: Vec<String>,
 }
 
 impl Display {
@@ -85,6 +88,7 @@ impl Display {
             arrow_spacing: o.slice_arrows,
             normals: o.mesh_normals,
             capsules,
+            open_tabs: Vec::new(),
         }
     }
 }
@@ -197,6 +201,92 @@ fn fluid_panels(capsules: bool) -> Vec<rerun::blueprint::ContainerLike> {
     p
 }
 
+// The tabs of the default layout, by their titles.
+const TAB_CAPSULES: &str = "Capsules";
+const TAB_HEALTH: &str = "Membrane health";
+const TAB_FLUID: &str = "Fluid and solver";
+const TAB_PASSAGES: &str = "Passage metrics";
+const TAB_MESH_LEGEND: &str = "Membrane colours";
+const TAB_SLICE_LEGEND: &str = "Slice colours";
+const TAB_CASE: &str = "Case";
+const TAB_SLICE_SPEED: &str = "Mid-plane speed |u| [U0]";
+const TAB_SLICE_PRESSURE: &str = "Mid-plane pressure [μU0/a]";
+const TAB_SLICE_VORTICITY: &str = "Mid-plane vorticity ω_z [U0/a]";
+
+/// The tabs of the default layout of `d`, in groups (each group opens on its first tab unless
+/// [`Display::open_tabs`] names another of it).
+pub fn layout_tabs(d: &Display) -> Vec<Vec<&'static str>> {
+    let mut groups = Vec::new();
+    if d.capsules > 0 {
+        groups.push(vec![TAB_CAPSULES, TAB_HEALTH, TAB_FLUID]);
+    }
+    let slices: Vec<_> = [
+        (d.slices.speed, TAB_SLICE_SPEED),
+        (d.slices.pressure, TAB_SLICE_PRESSURE),
+        (d.slices.vorticity, TAB_SLICE_VORTICITY),
+    ]
+    .into_iter()
+    .filter_map(|(on, t)| on.then_some(t))
+    .collect();
+    if slices.len() > 1 {
+        groups.push(slices);
+    }
+    let mut texts = if d.capsules > 0 { vec![TAB_PASSAGES] } else { Vec::new() };
+    texts.extend([TAB_MESH_LEGEND, TAB_SLICE_LEGEND, TAB_CASE]);
+    groups.push(texts);
+    groups
+}
+
+/// Check [`Display::open_tabs`] against the layout: each name must be one of its tabs, at most
+/// one per tab group, and the tab's blueprint path must be known.
+pub fn check_open_tabs(d: &Display) -> Result<()> {
+    let groups = layout_tabs(d);
+    for (k, name) in d.open_tabs.iter().enumerate() {
+        let Some(g) = groups.iter().find(|g| g.contains(&name.as_str())) else {
+            let all: Vec<String> = groups.iter().flatten().map(|t| format!("\"{t}\"")).collect();
+            return Err(Error::Record(format!(
+                "--open-tab \"{name}\": this layout has no such tab; allowed: {}",
+                all.join(", ")
+            )));
+        };
+        if let Some(other) = d.open_tabs[..k].iter().find(|o| g.contains(&o.as_str())) {
+            return Err(Error::Record(format!(
+                "--open-tab \"{name}\" and \"{other}\" are tabs of the same group; name one of them"
+            )));
+        }
+    }
+    let probe = rerun::blueprint::Grid::new([]).into();
+    if !d.open_tabs.is_empty() && tab_path(&probe).is_none() {
+        return Err(Error::Record("--open-tab: this Rerun SDK does not reveal a tab's blueprint path".into()));
+    }
+    Ok(())
+}
+
+/// The blueprint path of a tab (`view/<id>` or `container/<id>`): what a Tabs container's
+/// active tab names. rerun 0.36.3 gives a view's path but keeps a container's id private; the
+/// container's `Debug` form starts with it (`Grid(Container { id: <uuid>, …`), which the test
+/// `tab_paths_are_blueprint_paths` checks for the pinned version.
+fn tab_path(c: &rerun::blueprint::ContainerLike) -> Option<String> {
+    if let rerun::blueprint::ContainerLike::View(v) = c {
+        return Some(v.blueprint_path().to_string());
+    }
+    let debug = format!("{c:?}");
+    let id = debug.split("id: ").nth(1)?.split([',', ' ', '}']).next()?;
+    let uuid = id.len() == 36 && id.chars().all(|ch| ch.is_ascii_hexdigit() || ch == '-');
+    uuid.then(|| format!("container/{id}"))
+}
+
+/// A Tabs container of `children` (title, contents), opening on the one [`Display::open_tabs`]
+/// names, else on the first.
+fn tabs(children: Vec<(&str, rerun::blueprint::ContainerLike)>, open: &[String]) -> rerun::blueprint::ContainerLike {
+    let active = children.iter().find(|(t, _)| open.iter().any(|o| o == t)).and_then(|(_, c)| tab_path(c));
+    let t = rerun::blueprint::Tabs::new(children.into_iter().map(|(_, c)| c));
+    match active {
+        Some(p) => t.with_active_tab(p).into(),
+        None => t.into(),
+    }
+}
+
 /// Default layout. Left: the 3D scene (walls, membranes, tracks, the speed slice on z = 0)
 /// above the 2D slice views and the legends. Right: with capsules, panels of V (with the
 /// Vmin/Vmax/Veq markers), A (Amax), σ2 max, the interspacings d and the volume drift, and a
@@ -210,33 +300,36 @@ pub fn blueprint(d: &Display) -> rerun::blueprint::Blueprint {
 pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::blueprint::Blueprint {
     use rerun::blueprint::components::{LoopMode, PanelState, PlayState};
     use rerun::blueprint::{
-        Blueprint, BlueprintPanel, Grid, Horizontal, SelectionPanel, Spatial2DView, Spatial3DView, Tabs,
-        TextDocumentView, TextLogView, TimePanel, Vertical,
+        Blueprint, BlueprintPanel, Grid, Horizontal, SelectionPanel, Spatial2DView, Spatial3DView, TextDocumentView,
+        TextLogView, TimePanel, Vertical,
     };
     let ids = 0..d.capsules;
-    let mut slice_views: Vec<rerun::blueprint::ContainerLike> = Vec::new();
+    let mut slice_views: Vec<(&str, rerun::blueprint::ContainerLike)> = Vec::new();
     let arrows = if d.slices.velocity { vec![format!("/{}", entities::SLICE_ARROWS)] } else { Vec::new() };
     for (on, path, title) in [
-        (d.slices.speed, entities::SLICE_SPEED, "Mid-plane speed |u| [U0]"),
-        (d.slices.pressure, entities::SLICE_PRESSURE, "Mid-plane pressure [μU0/a]"),
-        (d.slices.vorticity, entities::SLICE_VORTICITY, "Mid-plane vorticity ω_z [U0/a]"),
+        (d.slices.speed, entities::SLICE_SPEED, TAB_SLICE_SPEED),
+        (d.slices.pressure, entities::SLICE_PRESSURE, TAB_SLICE_PRESSURE),
+        (d.slices.vorticity, entities::SLICE_VORTICITY, TAB_SLICE_VORTICITY),
     ] {
         if on {
             let mut c = vec![format!("/{path}"), format!("/{}", entities::SLICE_SOLID)];
             c.extend(arrows.iter().cloned());
-            slice_views.push(Spatial2DView::new(title).with_origin("/slice").with_contents(c).into());
+            slice_views.push((title, Spatial2DView::new(title).with_origin("/slice").with_contents(c).into()));
         }
     }
-    let mut tabs: Vec<rerun::blueprint::ContainerLike> = Vec::new();
+    let mut texts: Vec<(&str, rerun::blueprint::ContainerLike)> = Vec::new();
     if d.capsules > 0 {
-        tabs.push(TextLogView::new("Passage metrics").with_origin(format!("/{}", entities::PASSAGE_LOG)).into());
+        let log = TextLogView::new(TAB_PASSAGES).with_origin(format!("/{}", entities::PASSAGE_LOG));
+        texts.push((TAB_PASSAGES, log.into()));
     }
-    tabs.extend([
-        TextDocumentView::new("Membrane colours").with_origin(format!("/{}", entities::MESH_LEGEND)).into(),
-        TextDocumentView::new("Slice colours").with_origin(format!("/{}", entities::SLICE_LEGEND)).into(),
-        TextDocumentView::new("Case").with_origin(format!("/{}", entities::CASE_TEXT)).into(),
-    ]);
-    let text = Tabs::new(tabs);
+    for (name, path) in [
+        (TAB_MESH_LEGEND, entities::MESH_LEGEND),
+        (TAB_SLICE_LEGEND, entities::SLICE_LEGEND),
+        (TAB_CASE, entities::CASE_TEXT),
+    ] {
+        texts.push((name, TextDocumentView::new(name).with_origin(format!("/{path}")).into()));
+    }
+    let text = tabs(texts, &d.open_tabs);
     let mut left: Vec<rerun::blueprint::ContainerLike> = vec![Spatial3DView::new("Scene").with_origin("/world").into()];
     // below: a close-up of the membranes (the view frames what it shows: meshes and centroids,
     // not the tracks) beside the 2D slice view(s)
@@ -250,8 +343,8 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
     }
     match slice_views.len() {
         0 => {}
-        1 => lower.extend(slice_views),
-        _ => lower.push(Tabs::new(slice_views).into()),
+        1 => lower.extend(slice_views.into_iter().map(|(_, v)| v)),
+        _ => lower.push(tabs(slice_views, &d.open_tabs)),
     }
     match lower.len() {
         0 => {}
@@ -295,16 +388,18 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
         if d.capsules > 1 {
             health.push(ts("membrane gap [a]", (0..d.capsules - 1).map(names::pair_gap_series)));
         }
-        Tabs::new([
-            Vertical::new(panels).with_name("Capsules").into(),
-            Grid::new(health).with_name("Membrane health").into(),
-            Grid::new(fluid_panels(true)).with_name("Fluid and solver").into(),
-        ])
-        .into()
+        tabs(
+            vec![
+                (TAB_CAPSULES, Vertical::new(panels).with_name(TAB_CAPSULES).into()),
+                (TAB_HEALTH, Grid::new(health).with_name(TAB_HEALTH).into()),
+                (TAB_FLUID, Grid::new(fluid_panels(true)).with_name(TAB_FLUID).into()),
+            ],
+            &d.open_tabs,
+        )
     };
     // the side panels start collapsed (more room for the views); the time cursor follows the
     // newest data (a live run as it computes; a file opens at its end)
-    let right = Vertical::new([right, text.into()]).with_row_shares([4.0, 1.3]);
+    let right = Vertical::new([right, text]).with_row_shares([4.0, 1.3]);
     Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([1.1, 1.0]))
         .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
         .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))

@@ -394,3 +394,89 @@ fn mcap_log_is_valid_and_documented() {
         assert!(doc.contains(&format!("`{generic}`")), "topic {topic} (as `{generic}`) is not in docs/recording.md");
     }
 }
+
+/// `--open-tab`: the layout's Tabs containers name the chosen tabs as active (the blueprint
+/// path of the container or view of that title), only those, and a name the layout lacks or
+/// two tabs of one group are refused with the allowed names.
+#[test]
+fn open_tab_names_the_active_tab_of_the_layout() {
+    use rerun::blueprint::components::ActiveTab;
+    let case = Case::load("cases/smoke_capsule.toml").unwrap();
+    let display = |open: &[&str]| rerun_sink::Display {
+        open_tabs: open.iter().map(|s| s.to_string()).collect(),
+        ..rerun_sink::Display::from_case(&case)
+    };
+    // blueprint chunks by entity path, read back from a saved recording
+    let written = |open: &[&str], name: &str| {
+        let d = display(open);
+        rerun_sink::check_open_tabs(&d).unwrap();
+        let p = tmp(name);
+        let target = rerun_sink::Target::Save(p.clone());
+        let (rec, _) = rerun_sink::open_stream(&target, name, rerun_sink::blueprint(&d)).unwrap();
+        rec.flush_blocking().unwrap();
+        drop(rec);
+        let mut chunks: BTreeMap<String, Vec<Chunk>> = BTreeMap::new();
+        for msg in DecoderApp::decode_eager(std::io::BufReader::new(std::fs::File::open(&p).unwrap())).unwrap() {
+            if let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() {
+                if store.kind() == rerun::StoreKind::Blueprint {
+                    let c = Chunk::from_arrow_msg(&arrow).unwrap();
+                    chunks.entry(c.entity_path().to_string()).or_default().push(c);
+                }
+            }
+        }
+        chunks
+    };
+    let names_of = |chunks: &BTreeMap<String, Vec<Chunk>>, path: &str, component: &'static str| -> Vec<String> {
+        let key = if path.starts_with('/') { path.to_string() } else { format!("/{path}") };
+        chunks
+            .get(&key)
+            .unwrap_or_else(|| panic!("no blueprint entity {key}"))
+            .iter()
+            .flat_map(|c| {
+                c.iter_component::<rerun::components::Name>(component.into())
+                    .flat_map(|b| b.iter().map(|n| n.to_string()).collect::<Vec<_>>())
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    let active = |chunks: &BTreeMap<String, Vec<Chunk>>| -> Vec<String> {
+        let mut out: Vec<String> = chunks
+            .values()
+            .flatten()
+            .flat_map(|c| {
+                c.iter_component::<ActiveTab>("ContainerBlueprint:active_tab".into())
+                    .flat_map(|b| b.iter().map(|a| a.0.to_string()).collect::<Vec<_>>())
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        out.sort();
+        out
+    };
+    assert!(active(&written(&[], "tabs_default.rrd")).is_empty(), "the default layout names no active tab");
+    let chunks = written(&["Membrane health", "Case"], "tabs_open.rrd");
+    let paths = active(&chunks);
+    assert_eq!(paths.len(), 2, "{paths:?}");
+    let mut titles: Vec<String> = paths
+        .iter()
+        .flat_map(|p| {
+            let view = p.trim_start_matches('/').starts_with("view/");
+            names_of(&chunks, p, if view { "ViewBlueprint:display_name" } else { "ContainerBlueprint:display_name" })
+        })
+        .collect();
+    titles.sort();
+    assert_eq!(titles, ["Case", "Membrane health"]);
+
+    let err = rerun_sink::check_open_tabs(&display(&["Nope"])).unwrap_err().to_string();
+    assert!(err.contains("\"Nope\"") && err.contains("\"Membrane health\"") && err.contains("\"Case\""), "{err}");
+    let err = rerun_sink::check_open_tabs(&display(&["Capsules", "Fluid and solver"])).unwrap_err().to_string();
+    assert!(err.contains("same group"), "{err}");
+    // the same through the command line, before anything is written
+    let rrd = tmp("tabs_cli.rrd");
+    let out = bin()
+        .args(["run", "cases/smoke_capsule.toml", "--t-end", "0.1", "--open-tab", "Nope", "--save"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(!out.status.success() && !rrd.exists());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("allowed: \"Capsules\""));
+}
