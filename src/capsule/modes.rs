@@ -587,6 +587,33 @@ mod tests {
         assert!(s.lowest[0].value > -1e-6, "lowest {}", s.lowest[0].value);
     }
 
+    /// The `modes` report of a uniformly compressed sphere (x = 0.9 X, no bending): every
+    /// triangle has a negative principal tension and J = 0.81, the dump has a row per triangle and
+    /// per node, and the elastic rows give `count` lowest modes, the first negative (the
+    /// buckling of the compressed membrane), then the highest; without the mobility no rate rows.
+    #[test]
+    fn report_of_a_compressed_sphere() {
+        let (mut cap, _f) = capsule(2, 0.0);
+        cap.x.iter_mut().for_each(|p| *p *= 0.9);
+        let (nt, nn) = (cap.mesh.n_triangles(), cap.mesh.n_nodes());
+        let [head, tension] = describe_state(&mut cap, 0, 0.25, 1.5).expect("state");
+        assert!(head.starts_with(&format!("capsule 0: {nn} nodes, Ca 0.1")) && head.ends_with("t = 1.5000"), "{head}");
+        assert!(tension.contains(&format!("{nt} of {nt} triangles have a negative one")), "{tension}");
+        assert!(tension.ends_with("smallest J 0.810"), "{tension}");
+        let [triangles, nodes] = state_tables(&mut cap).expect("tables");
+        assert_eq!(triangles.lines().count(), nt + 1);
+        assert_eq!(nodes.lines().count(), nn + 1);
+        let rows = spectra_rows(&mut cap, ForcePart::Elastic, 3, 300, None).expect("rows");
+        assert_eq!(rows.len(), 4, "{rows:#?}");
+        assert!(rows.iter().all(|r| r.starts_with("| elastic | 1 |")), "{rows:#?}");
+        let value = |r: &str| -> f64 {
+            let cells: Vec<&str> = r.split('|').map(str::trim).collect();
+            cells[6].parse().expect("eigenvalue")
+        };
+        assert!(value(&rows[0]) < 0.0, "{}", rows[0]);
+        assert!(rows[3].contains("K_s highest") && value(&rows[3]) > 0.0, "{}", rows[3]);
+    }
+
     /// A uniformly compressed sphere (x = 0.9 X) without bending has negative stiffness: the
     /// compressed membrane buckles out of plane, at the mesh scale (roughness near its maximum).
     /// With the energy bending operator at Eb = 0.05 the same state is stable.
