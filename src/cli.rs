@@ -614,11 +614,8 @@ fn dispatch(cli: Cli) -> Result<()> {
                 out!("{line}");
             }
             for name in &parts {
-                let part = match name.as_str() {
-                    "elastic" => ForcePart::Elastic,
-                    "bending" => ForcePart::Bending,
-                    _ => ForcePart::Total,
-                };
+                // clap admits only the three names
+                let part = ForcePart::from_name(name).unwrap_or(ForcePart::Total);
                 for row in modes::spectra_rows(cap, part, count, steps, (!no_mobility).then_some(h))? {
                     out!("{row}");
                 }

@@ -393,12 +393,12 @@ pub fn summary_table(list: &[Job], results: &[(String, Outcome)], wall: f64) -> 
             Outcome::Skipped { marker, .. } => marker,
             _ => &job.done,
         };
-        let (wall, peak) = match o {
+        let (case_wall, peak) = match o {
             Outcome::Interrupted { .. } => (parts_wall(job), None),
             _ => recorded_costs(marker),
         };
         let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1}"));
-        table.push_str(&format!("| {name} | {} | {} | {} |\n", o.describe(), f(wall), f(peak)));
+        table.push_str(&format!("| {name} | {} | {} | {} |\n", o.describe(), f(case_wall), f(peak)));
     }
     table.push_str(&format!(
         "\n{} cases: {stopped} stopped on a limit, {interrupted} interrupted or not started, {failed} failed; \

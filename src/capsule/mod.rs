@@ -177,6 +177,12 @@ pub enum ForcePart {
 }
 
 impl ForcePart {
+    /// Every part, in the order `modes` reports them.
+    pub const ALL: [ForcePart; 3] = [ForcePart::Elastic, ForcePart::Bending, ForcePart::Total];
+    /// The part of that name ([`ForcePart::name`]).
+    pub fn from_name(name: &str) -> Option<ForcePart> {
+        ForcePart::ALL.into_iter().find(|p| p.name() == name)
+    }
     /// Its name on the command line (`modes --parts`).
     pub fn name(self) -> &'static str {
         match self {

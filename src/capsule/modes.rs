@@ -419,7 +419,7 @@ pub fn describe_state(cap: &mut Capsule, index: usize, grid_h: f64, time: f64) -
     let tri = cap.mesh.triangles().to_vec();
     let x = cap.x.clone();
     let states = cap.refresh_triangles()?;
-    let centroid = x.iter().sum::<Vector3<f64>>() / x.len() as f64;
+    let centroid = geometry::node_mean(&x);
     let least = |s: &crate::membrane::elastic::TriangleState| s.tau1.min(s.tau2);
     let (t, s) = states
         .iter()
@@ -443,7 +443,7 @@ pub fn state_tables(cap: &mut Capsule) -> Result<[String; 2]> {
     let x = cap.x.clone();
     let reference = cap.mesh.reference.clone();
     let states = cap.refresh_triangles()?;
-    let centroid = x.iter().sum::<Vector3<f64>>() / x.len() as f64;
+    let centroid = geometry::node_mean(&x);
     let mut triangles = String::from("triangle,dx,dy,dz,l1,l2,tau1,tau2,min_angle_deg\n");
     for (k, (s, nodes)) in states.iter().zip(&tri).enumerate() {
         let p: Vec<_> = nodes.iter().map(|&i| x[i]).collect();

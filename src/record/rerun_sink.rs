@@ -213,6 +213,17 @@ const TAB_SLICE_SPEED: &str = "Mid-plane speed |u| [U0]";
 const TAB_SLICE_PRESSURE: &str = "Mid-plane pressure [μU0/a]";
 const TAB_SLICE_VORTICITY: &str = "Mid-plane vorticity ω_z [U0/a]";
 
+/// The slice views `d` records: (entity, tab title), in the layout's order.
+fn slice_tabs(d: &Display) -> impl Iterator<Item = (&'static str, &'static str)> {
+    [
+        (d.slices.speed, entities::SLICE_SPEED, TAB_SLICE_SPEED),
+        (d.slices.pressure, entities::SLICE_PRESSURE, TAB_SLICE_PRESSURE),
+        (d.slices.vorticity, entities::SLICE_VORTICITY, TAB_SLICE_VORTICITY),
+    ]
+    .into_iter()
+    .filter_map(|(on, path, title)| on.then_some((path, title)))
+}
+
 /// The tabs of the default layout of `d`, in groups (each group opens on its first tab unless
 /// [`Display::open_tabs`] names another of it).
 pub fn layout_tabs(d: &Display) -> Vec<Vec<&'static str>> {
@@ -220,14 +231,7 @@ pub fn layout_tabs(d: &Display) -> Vec<Vec<&'static str>> {
     if d.capsules > 0 {
         groups.push(vec![TAB_CAPSULES, TAB_HEALTH, TAB_FLUID]);
     }
-    let slices: Vec<_> = [
-        (d.slices.speed, TAB_SLICE_SPEED),
-        (d.slices.pressure, TAB_SLICE_PRESSURE),
-        (d.slices.vorticity, TAB_SLICE_VORTICITY),
-    ]
-    .into_iter()
-    .filter_map(|(on, t)| on.then_some(t))
-    .collect();
+    let slices: Vec<_> = slice_tabs(d).map(|(_, title)| title).collect();
     if slices.len() > 1 {
         groups.push(slices);
     }
@@ -265,7 +269,7 @@ pub fn check_open_tabs(d: &Display) -> Result<()> {
 /// The blueprint path of a tab (`view/<id>` or `container/<id>`): what a Tabs container's
 /// active tab names. rerun 0.36.3 gives a view's path but keeps a container's id private; the
 /// container's `Debug` form starts with it (`Grid(Container { id: <uuid>, …`), which the test
-/// `tab_paths_are_blueprint_paths` checks for the pinned version.
+/// `recording::open_tab_names_the_active_tab_of_the_layout` checks for the pinned version.
 fn tab_path(c: &rerun::blueprint::ContainerLike) -> Option<String> {
     if let rerun::blueprint::ContainerLike::View(v) = c {
         return Some(v.blueprint_path().to_string());
@@ -306,16 +310,10 @@ pub fn blueprint_looping(d: &Display, window: Option<[f64; 2]>) -> rerun::bluepr
     let ids = 0..d.capsules;
     let mut slice_views: Vec<(&str, rerun::blueprint::ContainerLike)> = Vec::new();
     let arrows = if d.slices.velocity { vec![format!("/{}", entities::SLICE_ARROWS)] } else { Vec::new() };
-    for (on, path, title) in [
-        (d.slices.speed, entities::SLICE_SPEED, TAB_SLICE_SPEED),
-        (d.slices.pressure, entities::SLICE_PRESSURE, TAB_SLICE_PRESSURE),
-        (d.slices.vorticity, entities::SLICE_VORTICITY, TAB_SLICE_VORTICITY),
-    ] {
-        if on {
-            let mut c = vec![format!("/{path}"), format!("/{}", entities::SLICE_SOLID)];
-            c.extend(arrows.iter().cloned());
-            slice_views.push((title, Spatial2DView::new(title).with_origin("/slice").with_contents(c).into()));
-        }
+    for (path, title) in slice_tabs(d) {
+        let mut c = vec![format!("/{path}"), format!("/{}", entities::SLICE_SOLID)];
+        c.extend(arrows.iter().cloned());
+        slice_views.push((title, Spatial2DView::new(title).with_origin("/slice").with_contents(c).into()));
     }
     let mut texts: Vec<(&str, rerun::blueprint::ContainerLike)> = Vec::new();
     if d.capsules > 0 {
