@@ -90,6 +90,10 @@ enum Command {
         steps: usize,
         #[arg(long, default_value_t = 3)]
         repeats: usize,
+        /// Which solves run conjugate gradients preconditioned by one V-cycle: off, pressure,
+        /// all (default: the case default, `solver.krylov`).
+        #[arg(long)]
+        krylov: Option<String>,
     },
     /// Benchmark membrane force evaluations (not a test).
     BenchMembrane(MembraneBench),
@@ -727,13 +731,20 @@ fn dispatch(cli: Cli) -> Result<()> {
             out!("{text}");
             Ok(())
         }
-        Command::Bench { cells_across, re, steps, repeats } => {
+        Command::Bench { cells_across, re, steps, repeats, krylov } => {
+            let krylov = match krylov.as_deref() {
+                None => capsule_view::case::Solver::default().krylov,
+                Some("off") => capsule_view::case::Krylov::Off,
+                Some("pressure") => capsule_view::case::Krylov::Pressure,
+                Some("all") => capsule_view::case::Krylov::All,
+                Some(other) => anyhow::bail!("--krylov {other}: expected off, pressure or all"),
+            };
             let bw = bench::copy_bandwidth();
             out!("copy bandwidth (parallel, read+write): {:.2} GB/s", bw / 1e9);
             out!("| cells across | fluid cells | step [ms] | Mcell-updates/s | advection [ms] | viscous [ms] | projection [ms] | traffic/step [MB] | effective BW [GB/s] | % of copy | visc cycles (V or smoothing-only) | p V-cycles |");
             out!("|---|---|---|---|---|---|---|---|---|---|---|---|");
             for n in cells_across {
-                let r = bench::run(n, re, 5, steps, repeats)?;
+                let r = bench::run(n, re, krylov, 5, steps, repeats)?;
                 let tb: u64 = r.stage_bytes.iter().sum();
                 out!(
                     "| {} | {} | {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.0}% | {:.1} | {:.1} |",

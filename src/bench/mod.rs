@@ -6,7 +6,7 @@ pub mod accuracy;
 pub mod batch;
 pub mod stress;
 
-use crate::case::{Case, GeometryKind, GeometrySpec, Initial, Numerics, Output, Physics, Stop};
+use crate::case::{Case, GeometryKind, GeometrySpec, Initial, Krylov, Numerics, Output, Physics, Solver, Stop};
 use crate::error::Result;
 use crate::fluid::StageTimes;
 use crate::sim::Simulation;
@@ -69,6 +69,7 @@ pub fn bench_case(n_across: usize, re: f64) -> Case {
             initial: Initial::Developed,
             ..Numerics::default()
         },
+        solver: Solver::default(),
         output: Output { slice_interval: 0.0, ..Output::default() },
         stop: Stop { t_end: 1e6, max_steps: 1, steady_tol: None, max_speed: 50.0 },
         capsule: None,
@@ -77,8 +78,9 @@ pub fn bench_case(n_across: usize, re: f64) -> Case {
 }
 
 /// Time `steps` steps (after `warmup`) `repeats` times on a corner with `n_across` cells.
-pub fn run(n_across: usize, re: f64, warmup: usize, steps: usize, repeats: usize) -> Result<BenchRow> {
-    let case = bench_case(n_across, re);
+pub fn run(n_across: usize, re: f64, krylov: Krylov, warmup: usize, steps: usize, repeats: usize) -> Result<BenchRow> {
+    let mut case = bench_case(n_across, re);
+    case.solver.krylov = krylov;
     case.validate()?;
     let mut sim = Simulation::from_case(&case)?;
     let h = sim.fluid.geo.h;

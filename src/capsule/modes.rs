@@ -528,14 +528,7 @@ mod tests {
     use crate::membrane::{ForceArea, MembraneLaw, Stencil};
 
     fn capsule(level: usize, eb: f64) -> (Capsule, crate::fluid::Fluid) {
-        let cfg = crate::fluid::FluidConfig {
-            re_a: 1.0,
-            visc_tol: 1e-8,
-            rate_tol: None,
-            div_tol: 1e-8,
-            max_cycles: 50,
-            flux_target: None,
-        };
+        let cfg = crate::fluid::FluidConfig::with_tolerances(1.0, 1e-8, 1e-8);
         let fluid = crate::fluid::Fluid::new(crate::scene::duct_geometry(12, 4.0), cfg, None).expect("fluid");
         let params = CapsuleParams {
             ca: 0.1,

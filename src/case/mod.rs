@@ -26,6 +26,8 @@ pub struct Case {
     #[serde(default)]
     pub numerics: Numerics,
     #[serde(default)]
+    pub solver: Solver,
+    #[serde(default)]
     pub output: Output,
     pub stop: Stop,
     /// The capsules' mechanics (optional; none = fluid only). Without `[release]` one capsule
@@ -172,6 +174,30 @@ pub enum Initial {
     Developed,
 }
 
+/// Which fluid solves run conjugate gradients preconditioned by one V-cycle
+/// (`solver.krylov`; [`crate::fluid::multigrid::Multigrid::set_krylov`]).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Krylov {
+    /// Plain V-cycles everywhere.
+    #[default]
+    Off,
+    /// The pressure solve only.
+    Pressure,
+    /// The pressure and the viscous solves that run V-cycles (low Re).
+    All,
+}
+
+impl Krylov {
+    pub fn name(self) -> &'static str {
+        match self {
+            Krylov::Off => "off",
+            Krylov::Pressure => "pressure",
+            Krylov::All => "all",
+        }
+    }
+}
+
 /// Which explicit membrane limit bounds Δt (`numerics.membrane_limit`).
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
@@ -256,6 +282,31 @@ impl Default for Numerics {
             // β = 0.1–1; 0.3 leaves Δt at the CFL step at 32/L4 for Ca ≥ 0.15 (stability.md §8)
             mesh_mobility: 0.3,
         }
+    }
+}
+
+/// How the fluid's linear systems are solved (`[solver]`): what changes the answer only at the
+/// solvers' tolerances (`numerics.div_tol`, `numerics.visc_tol`). Not part of a checkpoint's
+/// fingerprint: a run may resume with other solver settings.
+#[derive(Clone, Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Solver {
+    /// Which solves run conjugate gradients preconditioned by one V-cycle ([`Krylov`]).
+    pub krylov: Krylov,
+    /// Local relaxation in the Krylov solves' preconditioner: red–black sweeps before and after
+    /// its V-cycle where the residual is large (0–16; 0: none; needs `krylov`).
+    pub local_sweeps: u32,
+}
+
+impl Solver {
+    /// Whether the pressure solve runs conjugate gradients ([`Krylov`]).
+    pub fn krylov_pressure(&self) -> bool {
+        self.krylov != Krylov::Off
+    }
+
+    /// Whether the V-cycle viscous solves run conjugate gradients ([`Krylov`]).
+    pub fn krylov_viscous(&self) -> bool {
+        self.krylov == Krylov::All
     }
 }
 
@@ -703,6 +754,20 @@ impl Case {
         range("numerics.max_volume_drift", n.max_volume_drift, 0.0, false, 1.0, "0 < max_volume_drift ≤ 1")?;
         range("numerics.mesh_mobility", n.mesh_mobility, 0.0, true, 10.0, "0 ≤ mesh_mobility ≤ 10 (0 = off)")?;
         range("numerics.max_fold_angle", n.max_fold_angle, 30.0, true, 179.0, "30 ≤ max_fold_angle ≤ 179 (degrees)")?;
+        if self.solver.local_sweeps > 16 {
+            return Err(Error::case(
+                "solver.local_sweeps",
+                self.solver.local_sweeps,
+                "0 ≤ local_sweeps ≤ 16 (0 = none)",
+            ));
+        }
+        if self.solver.local_sweeps > 0 && self.solver.krylov == Krylov::Off {
+            return Err(Error::case(
+                "solver.local_sweeps",
+                self.solver.local_sweeps,
+                "0 unless solver.krylov is \"pressure\" or \"all\" (local relaxation is part of the Krylov solves' preconditioner)",
+            ));
+        }
         if let Some(r) = &self.release {
             r.validate(self)?;
         }

@@ -285,8 +285,7 @@ mod tests {
     use crate::scene::duct_geometry;
 
     fn duct() -> Fluid {
-        let cfg =
-            FluidConfig { re_a: 1.0, visc_tol: 1e-8, rate_tol: None, div_tol: 1e-8, max_cycles: 50, flux_target: None };
+        let cfg = FluidConfig::with_tolerances(1.0, 1e-8, 1e-8);
         Fluid::new(duct_geometry(12, 4.0), cfg, None).unwrap()
     }
 

@@ -82,6 +82,33 @@ pub struct FluidConfig {
     /// `None`: no flux hold and no driving gradient (the shear box, whose Couette flow carries
     /// no net flux).
     pub flux_target: Option<f64>,
+    /// Conjugate gradients preconditioned by one V-cycle for the pressure solve (else plain
+    /// V-cycles; [`Multigrid::set_krylov`]).
+    pub pressure_krylov: bool,
+    /// The same for the viscous solves that run V-cycles (low Re; the smoothing-only solves of
+    /// moderate and high Re are unchanged).
+    pub viscous_krylov: bool,
+    /// Red–black sweeps of local relaxation before and after each preconditioning V-cycle of a
+    /// Krylov solve, on the columns where the residual is large (0: none).
+    pub local_sweeps: u32,
+}
+
+impl FluidConfig {
+    /// A fluid without flux hold or steady-state rate, with the given tolerances, at most 50
+    /// cycles a solve and plain V-cycles (the settings of the solver's own tests).
+    pub fn with_tolerances(re_a: f64, visc_tol: f64, div_tol: f64) -> FluidConfig {
+        FluidConfig {
+            re_a,
+            visc_tol,
+            rate_tol: None,
+            div_tol,
+            max_cycles: 50,
+            flux_target: None,
+            pressure_krylov: false,
+            viscous_krylov: false,
+            local_sweeps: 0,
+        }
+    }
 }
 
 /// What one step did.
@@ -246,6 +273,9 @@ impl Fluid {
             Multigrid::new(&geo, Var::V, false)?,
             Multigrid::new(&geo, Var::W, false)?,
         ];
+        let mut mg = mg;
+        mg[0].set_krylov(cfg.pressure_krylov, cfg.local_sweeps);
+        mg[1..].iter_mut().for_each(|m| m.set_krylov(cfg.viscous_krylov, cfg.local_sweeps));
         let zeros = |v: usize| vec![0.0; mg[v].layout().len()];
         let tri = || [zeros(1), zeros(2), zeros(3)];
         let mut f = Fluid {

@@ -43,6 +43,15 @@
 //!   [`SMOOTH_ONLY_ALPHA_H2`]); after `SMOOTH_ONLY_MAX` such cycles a solve falls back to
 //!   V-cycles.
 //!
+//! * Krylov acceleration ([`Multigrid::set_krylov`], `solver.krylov`): flexible conjugate
+//!   gradients with one V-cycle as the preconditioner M,
+//!   `z = M r`, `ρ = z·r`, `β = (ρ − z·r_old)/ρ_old` (Polak–Ribière, robust to the V-cycle's
+//!   slight asymmetry), `p = z + β p`, `a = ρ/(p·A p)`, `x += a p`, `r −= a A p`; optionally
+//!   with local relaxation around the preconditioner's V-cycle on the columns where |r| exceeds
+//!   [`LOCAL_LEVEL`] of its largest value. The finest-level dot products add fixed blocks of
+//!   columns in order (reproducible whatever the thread count). `cycles` then counts
+//!   iterations, one V-cycle each.
+//!
 //! Stopping rule: `max|b − A x| ≤ max(rel · max|b|, abs)` on the unknown slots, at most
 //! `max_cycles` cycles; the solve reports cycles and the final residual.
 
@@ -90,6 +99,9 @@ pub struct Multigrid {
     cg_b: Vec<f64>,
     /// Factor of the coarsest operator at α = 0, with the unknown-slot numbering.
     direct: Option<(BandCholesky, Vec<usize>)>,
+    /// Work arrays of the Krylov-accelerated solve ([`Multigrid::set_krylov`]); `None`: plain
+    /// V-cycles.
+    krylov: Option<Krylov>,
     pub nu1: usize,
     pub nu2: usize,
     /// Compulsory memory traffic of the kernels run so far, in bytes: each array a kernel
@@ -105,6 +117,30 @@ struct SyncPtr(*mut f64);
 // columns, which nobody writes during that sweep.
 unsafe impl Send for SyncPtr {}
 unsafe impl Sync for SyncPtr {}
+
+/// Finest-level work arrays of the flexible conjugate-gradient solve: the recursive residual
+/// `r`, its value one iteration back `r_old`, the preconditioned residual `z`, the direction
+/// `p`, `q = A p`, and one partial sum per block of columns for the dot products.
+struct Krylov {
+    r: Vec<f64>,
+    r_old: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    partial: Vec<f64>,
+    /// Local relaxation: sweeps, the columns of the current set, a per-column scratch.
+    local_sweeps: u32,
+    local: Vec<u32>,
+    mark: Vec<u8>,
+}
+
+/// Local relaxation acts where the residual exceeds this fraction of its largest value
+/// ([`Multigrid::set_krylov`]).
+pub const LOCAL_LEVEL: f64 = 0.01;
+
+/// Columns per block of a finest-level dot product: the blocks' partial sums are added in
+/// block order, so the sum does not depend on the number of threads or on work stealing.
+const DOT_BLOCK: usize = 64;
 
 /// `α h²` from which a solve smooths on the finest level instead of running V-cycles. The
 /// Jacobi iteration matrix of `(α − Δ_h)` has spectral radius below `6 / (6 + α h²)` (the
@@ -154,6 +190,7 @@ impl Multigrid {
             cg_q: vec![0.0; nc],
             cg_b: vec![0.0; nc],
             direct: None,
+            krylov: None,
             nu1: 2,
             nu2: 2,
             traffic: 0,
@@ -214,6 +251,125 @@ impl Multigrid {
         self.levels.len()
     }
 
+    /// Accelerate [`Multigrid::solve`] by conjugate gradients with one V-cycle as the
+    /// preconditioner (on), or run plain V-cycles (off, the default). `local_sweeps` > 0 adds
+    /// local relaxation to the preconditioner: that many red–black sweeps before and after its
+    /// V-cycle on the columns within two columns of one whose residual exceeds
+    /// [`LOCAL_LEVEL`] times the largest (the immersed boundary's spread force, renewed every
+    /// step, leaves a sharp residual there that the V-cycle reduces slowest). Allocates the
+    /// finest-level work arrays once.
+    pub fn set_krylov(&mut self, on: bool, local_sweeps: u32) {
+        if !on {
+            self.krylov = None;
+            return;
+        }
+        if let Some(k) = self.krylov.as_mut() {
+            k.local_sweeps = local_sweeps;
+            return;
+        }
+        let l = &self.levels[0].layout;
+        let n = l.len();
+        self.krylov = Some(Krylov {
+            r: vec![0.0; n],
+            r_old: vec![0.0; n],
+            z: vec![0.0; n],
+            p: vec![0.0; n],
+            q: vec![0.0; n],
+            partial: vec![0.0; l.unknown.len().div_ceil(DOT_BLOCK)],
+            local_sweeps,
+            local: Vec::with_capacity(l.unknown.len()),
+            mark: vec![0; l.columns.len()],
+        });
+    }
+
+    /// Whether solves are Krylov-accelerated.
+    pub fn krylov(&self) -> bool {
+        self.krylov.is_some()
+    }
+
+    /// Flexible conjugate gradients preconditioned by one V-cycle (the Polak–Ribière form of
+    /// β, which stays a descent method when the preconditioner is not exactly symmetric: the
+    /// cell-type restriction is not the transpose of the linear prolongation):
+    ///
+    /// `z = M r`, `ρ = z·r`, `β = (ρ − z·r_old)/ρ_old`, `p = z + β p`, `q = A p`,
+    /// `a = ρ/(p·q)`, `x += a p`, `r −= a q`.
+    ///
+    /// Each iteration costs one V-cycle, one operator application and three dot products;
+    /// `cycles` counts iterations. When the recursive residual meets the target, the true
+    /// residual is computed and the iteration restarts from it if it does not (a restart also
+    /// follows a breakdown, `p·q ≤ 0`).
+    fn solve_fcg(
+        &mut self,
+        k: &mut Krylov,
+        x: &mut [f64],
+        b: &[f64],
+        alpha: f64,
+        tol: Tolerance,
+        target: f64,
+    ) -> SolveStats {
+        let h = self.levels[0].h;
+        let bytes0 = 8 * self.levels[0].layout.len() as u64;
+        let mut res = residual(&self.levels[0].layout, h, alpha, x, b, &mut k.r);
+        self.traffic += 3 * bytes0;
+        let (mut cycles, mut rho_old, mut fresh) = (0, 0.0, true);
+        while (res > target || cycles < tol.min_cycles) && cycles < tol.max_cycles {
+            k.z.par_iter_mut().with_min_len(4096).for_each(|v| *v = 0.0);
+            let nloc = k.local_sweeps;
+            if nloc > 0 {
+                let l = &self.levels[0].layout;
+                select_local(l, &k.r, LOCAL_LEVEL * res, &mut k.mark, &mut k.local);
+                for _ in 0..nloc {
+                    rbgs_cols(l, h, alpha, &mut k.z, &k.r, 0, &k.local);
+                    rbgs_cols(l, h, alpha, &mut k.z, &k.r, 1, &k.local);
+                }
+                self.traffic += 8 * 4 * nloc as u64 * (k.local.len() * l.nzv) as u64 + 2 * bytes0;
+            }
+            self.vcycle(&mut k.z, &k.r, alpha);
+            if nloc > 0 {
+                let l = &self.levels[0].layout;
+                for _ in 0..nloc {
+                    rbgs_cols(l, h, alpha, &mut k.z, &k.r, 1, &k.local);
+                    rbgs_cols(l, h, alpha, &mut k.z, &k.r, 0, &k.local);
+                }
+                self.traffic += 8 * 4 * nloc as u64 * (k.local.len() * l.nzv) as u64;
+            }
+            cycles += 1;
+            let l = &self.levels[0].layout;
+            if self.singular {
+                remove_mean(l, &mut k.z);
+            }
+            let rho = dot_fine(l, &k.z, &k.r, &mut k.partial);
+            if fresh {
+                axpy_unknown(l, &mut k.p, &k.z, 0.0);
+            } else {
+                let beta = (rho - dot_fine(l, &k.z, &k.r_old, &mut k.partial)) / rho_old;
+                axpy_unknown(l, &mut k.p, &k.z, beta);
+            }
+            apply(l, h, alpha, &k.p, &mut k.q);
+            let pq = dot_fine(l, &k.p, &k.q, &mut k.partial);
+            // z, p, q, r_old written; dots read 2 arrays each; apply 2; update 5
+            self.traffic += bytes0 * (1 + 2 + 2 * 3 + 2 + 5);
+            if !(pq > 0.0 && rho > 0.0) {
+                res = residual(l, h, alpha, x, b, &mut k.r);
+                fresh = true;
+                continue;
+            }
+            let a = rho / pq;
+            res = fcg_update(l, a, x, &k.p, &k.q, &mut k.r, &mut k.r_old);
+            rho_old = rho;
+            fresh = false;
+            if res <= target {
+                res = residual(l, h, alpha, x, b, &mut k.r);
+                self.traffic += 3 * bytes0;
+                fresh = true;
+            }
+        }
+        if self.singular {
+            remove_mean(&self.levels[0].layout, x);
+        }
+        SolveStats { cycles, residual: res, target }
+    }
+
     /// Solve `(α − Δ) x = b`; `x` holds the initial guess (warm start) and the fixed
     /// boundary values.
     pub fn solve(&mut self, x: &mut [f64], b: &[f64], alpha: f64, tol: Tolerance) -> SolveStats {
@@ -229,6 +385,13 @@ impl Multigrid {
         let mut cycles = 0;
         let h0 = self.levels[0].h;
         let smooth_only = alpha * h0 * h0 >= SMOOTH_ONLY_ALPHA_H2;
+        if !smooth_only {
+            if let Some(mut k) = self.krylov.take() {
+                let st = self.solve_fcg(&mut k, x, b, alpha, tol, target);
+                self.krylov = Some(k);
+                return st;
+            }
+        }
         while (res > target || cycles < tol.min_cycles) && cycles < tol.max_cycles {
             if smooth_only && cycles < SMOOTH_ONLY_MAX {
                 self.smooth(x, b, alpha);
@@ -475,6 +638,88 @@ fn dot_unknown(l: &Layout, a: &[f64], b: &[f64]) -> f64 {
         .sum()
 }
 
+/// Σ a·b over the unknown slots of a (fine) level, in parallel but reproducibly: one partial
+/// sum per block of [`DOT_BLOCK`] columns, the partials added in block order.
+fn dot_fine(l: &Layout, a: &[f64], b: &[f64], partial: &mut [f64]) -> f64 {
+    let (k0, k1) = l.k_range();
+    partial.par_iter_mut().zip(l.unknown.par_chunks(DOT_BLOCK)).for_each(|(s, cols)| {
+        *s = cols
+            .iter()
+            .map(|&c| {
+                let o = l.base(c);
+                a[o + k0..o + k1].iter().zip(&b[o + k0..o + k1]).map(|(x, y)| x * y).sum::<f64>()
+            })
+            .sum();
+    });
+    partial.iter().sum()
+}
+
+/// The unknown columns within two columns of one whose largest |r| exceeds `level`, into
+/// `local` (`mark` is a per-column scratch).
+fn select_local(l: &Layout, r: &[f64], level: f64, mark: &mut [u8], local: &mut Vec<u32>) {
+    let (k0, k1) = l.k_range();
+    mark.iter_mut().for_each(|m| *m = 0);
+    for &c in &l.unknown {
+        let o = l.base(c);
+        if r[o + k0..o + k1].iter().any(|v| v.abs() > level) {
+            mark[c as usize] = 3;
+        }
+    }
+    for pass in (1..3).rev() {
+        for c in 0..l.columns.len() {
+            if mark[c] == pass + 1 {
+                for &n in &l.columns[c].nb {
+                    if n != NONE && mark[n as usize] == 0 {
+                        mark[n as usize] = pass;
+                    }
+                }
+            }
+        }
+    }
+    local.clear();
+    local.extend(l.unknown.iter().copied().filter(|&c| mark[c as usize] > 0));
+}
+
+/// `p = z + β p` on the unknown slots.
+fn axpy_unknown(l: &Layout, p: &mut [f64], z: &[f64], beta: f64) {
+    let (k0, k1) = l.k_range();
+    for_each_unknown_column(l, p, |c, _, o| {
+        let zb = &z[l.base(c)..];
+        for k in k0..k1 {
+            o[k] = zb[k] + beta * o[k];
+        }
+    });
+}
+
+/// The conjugate-gradient update on the unknown slots: `r_old = r`, `x += a p`, `r −= a q`;
+/// returns max |r|.
+fn fcg_update(l: &Layout, a: f64, x: &mut [f64], p: &[f64], q: &[f64], r: &mut [f64], r_old: &mut [f64]) -> f64 {
+    let (k0, k1) = l.k_range();
+    let nzv = l.nzv;
+    x[nzv..]
+        .par_chunks_mut(nzv)
+        .zip(r[nzv..].par_chunks_mut(nzv))
+        .zip(r_old[nzv..].par_chunks_mut(nzv))
+        .zip(l.columns.par_iter())
+        .enumerate()
+        .with_min_len(16)
+        .map(|(c, (((x, r), ro), col))| {
+            if col.status != Status::Unknown {
+                return 0.0;
+            }
+            let o = (c + 1) * nzv;
+            let mut m = 0.0f64;
+            for k in k0..k1 {
+                ro[k] = r[k];
+                x[k] += a * p[o + k];
+                r[k] -= a * q[o + k];
+                m = m.max(r[k].abs());
+            }
+            m
+        })
+        .reduce(|| 0.0, f64::max)
+}
+
 fn remove_mean(l: &Layout, x: &mut [f64]) {
     let (k0, k1) = l.k_range();
     let n = l.unknown_slots().max(1) as f64;
@@ -645,13 +890,18 @@ fn apply(l: &Layout, h: f64, alpha: f64, x: &[f64], out: &mut [f64]) {
 
 /// One red-black Gauss–Seidel half-sweep over the slots of `color`.
 pub fn rbgs(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], color: usize) {
+    rbgs_cols(l, h, alpha, x, b, color, &l.unknown);
+}
+
+/// [`rbgs`] on the unknown columns `cols` only.
+fn rbgs_cols(l: &Layout, h: f64, alpha: f64, x: &mut [f64], b: &[f64], color: usize, cols: &[u32]) {
     let ih2 = 1.0 / (h * h);
     let (k0, k1) = l.k_range();
     let nzv = l.nzv;
     let is_w = l.var == Var::W;
     let ptr = SyncPtr(x.as_mut_ptr());
     let len = x.len();
-    l.unknown.par_iter().with_min_len(PAR_MIN).for_each(|&c| {
+    cols.par_iter().with_min_len(PAR_MIN).for_each(|&c| {
         let p = ptr;
         // copies: the loop below writes through a raw pointer, so anything it reads through a
         // reference would be reloaded from memory at every slot
@@ -951,6 +1201,75 @@ pub(crate) mod tests {
 
     /// Geometries that exercise every boundary branch of the stencil: no-slip walls with the
     /// second-order closure, a mirror plane, moving z walls, free-slip x planes, an outlet.
+    /// The Krylov-accelerated solve (flexible CG preconditioned by one V-cycle, with and
+    /// without local relaxation) meets the same target as plain V-cycles, agrees with their
+    /// solution to the tolerance, and needs no more cycles; on the pressure problem of the
+    /// 12-across duct with a point-like source (the spread force's sharp residual), fewer.
+    #[test]
+    fn krylov_solves_match_vcycles_in_fewer_cycles() {
+        let mut by_three = duct(18, 36, false);
+        by_three.rows.iter_mut().for_each(|r| r.outlet = true);
+        by_three.mirror_z = true;
+        for g in [duct(12, 24, true), by_three] {
+            for (var, alpha) in [(Var::P, 0.0), (Var::U, 1.0), (Var::W, 1.0)] {
+                let singular = var == Var::P && g.pressure_is_singular();
+                let l = Multigrid::new(&g, var, singular).unwrap().layout().clone();
+                let mut b = vec![0.0; l.len()];
+                let (k0, k1) = l.k_range();
+                for &c in &l.unknown {
+                    let col = l.columns[c as usize];
+                    for k in k0..k1 {
+                        let smooth = ((col.i * 7 + col.j * 3 + k as i32 * 5) % 11) as f64 - 5.0;
+                        let spike =
+                            if (col.i - 5).abs() <= 1 && (col.j - 12).abs() <= 1 && k == k0 + 2 { 400.0 } else { 0.0 };
+                        b[l.base(c) + k] = smooth + spike;
+                    }
+                }
+                if singular {
+                    remove_mean(&l, &mut b);
+                }
+                let tol = Tolerance { rel: 1e-9, abs: 0.0, max_cycles: 40, min_cycles: 0 };
+                let mut plain = Multigrid::new(&g, var, singular).unwrap();
+                let mut x0 = vec![0.0; l.len()];
+                let s0 = plain.solve(&mut x0, &b, alpha, tol);
+                assert!(s0.residual <= s0.target, "{var:?}: {s0:?}");
+                for local in [0, 4] {
+                    let mut mg = Multigrid::new(&g, var, singular).unwrap();
+                    mg.set_krylov(true, local);
+                    assert!(mg.krylov());
+                    let mut x = vec![0.0; l.len()];
+                    let s = mg.solve(&mut x, &b, alpha, tol);
+                    assert!(s.residual <= s.target, "{var:?} local {local}: {s:?}");
+                    assert!(
+                        s.cycles <= s0.cycles,
+                        "{var:?} local {local}: {} Krylov cycles against {}",
+                        s.cycles,
+                        s0.cycles
+                    );
+                    if var == Var::P {
+                        assert!(
+                            s.cycles < s0.cycles,
+                            "pressure, local {local}: {} Krylov cycles against {}",
+                            s.cycles,
+                            s0.cycles
+                        );
+                    }
+                    // both solutions within the tolerance of the exact one: their difference is
+                    // bounded by the residual target over the smallest eigenvalue (≈ h²-scaled)
+                    let lr = &l;
+                    let dmax = lr
+                        .unknown
+                        .iter()
+                        .flat_map(|&c| (k0..k1).map(move |k| lr.base(c) + k))
+                        .map(|i| (x[i] - x0[i]).abs())
+                        .fold(0.0, f64::max);
+                    let xmax = max_unknown(&l, &x0);
+                    assert!(dmax <= 1e-6 * xmax, "{var:?} local {local}: solutions differ by {dmax:e} (max {xmax:e})");
+                }
+            }
+        }
+    }
+
     pub(crate) fn boundary_zoo() -> Vec<(Geometry, bool)> {
         let mut out = Vec::new();
         for (n, quad) in [(8, true), (8, false), (1, false), (2, true)] {

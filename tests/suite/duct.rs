@@ -112,14 +112,7 @@ fn body_force_hook_drives_the_exact_flow_rate() {
     use capsule_view::fluid::{section_flux, Fluid, FluidConfig};
     use capsule_view::scene::duct_geometry;
     let geo = duct_geometry(24, 1.0);
-    let cfg = FluidConfig {
-        re_a: 1.0 / 3.0,
-        visc_tol: 1e-9,
-        rate_tol: None,
-        div_tol: 1e-8,
-        max_cycles: 50,
-        flux_target: None,
-    };
+    let cfg = FluidConfig::with_tolerances(1.0 / 3.0, 1e-9, 1e-8);
     let mut f = Fluid::new(geo, cfg, None).unwrap();
     let g = 1.0 / (0.0351442537 * W * W);
     f.force[1].iter_mut().for_each(|x| *x = g);

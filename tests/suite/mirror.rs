@@ -11,7 +11,7 @@ use capsule_view::scene::{corner_geometry, duct_geometry, upper_half, W};
 use capsule_view::sim::Simulation;
 
 fn cfg(re_a: f64) -> FluidConfig {
-    FluidConfig { re_a, visc_tol: 1e-13, rate_tol: None, div_tol: 1e-10, max_cycles: 100, flux_target: None }
+    FluidConfig { max_cycles: 100, ..FluidConfig::with_tolerances(re_a, 1e-13, 1e-10) }
 }
 
 fn corner_fluid(geo: Geometry) -> Fluid {

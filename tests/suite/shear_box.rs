@@ -11,7 +11,7 @@ use capsule_view::fluid::{slot_position, Fluid, FluidConfig};
 use capsule_view::scene::shear::{couette_startup, couette_velocity, shear_geometry};
 
 fn config(re_a: f64) -> FluidConfig {
-    FluidConfig { re_a, visc_tol: 1e-11, rate_tol: None, div_tol: 1e-11, max_cycles: 50, flux_target: None }
+    FluidConfig::with_tolerances(re_a, 1e-11, 1e-11)
 }
 
 fn max_divergence(f: &Fluid) -> f64 {
