@@ -127,6 +127,8 @@ struct Krylov {
     z: Vec<f64>,
     p: Vec<f64>,
     q: Vec<f64>,
+    /// Zeros: the right-hand side with which the residual kernel gives `−A p`.
+    zero: Vec<f64>,
     partial: Vec<f64>,
     /// Local relaxation: sweeps, the columns of the current set, a per-column scratch.
     local_sweeps: u32,
@@ -275,6 +277,7 @@ impl Multigrid {
             z: vec![0.0; n],
             p: vec![0.0; n],
             q: vec![0.0; n],
+            zero: vec![0.0; n],
             partial: vec![0.0; l.unknown.len().div_ceil(DOT_BLOCK)],
             local_sweeps,
             local: Vec::with_capacity(l.unknown.len()),
@@ -291,8 +294,9 @@ impl Multigrid {
     /// β, which stays a descent method when the preconditioner is not exactly symmetric: the
     /// cell-type restriction is not the transpose of the linear prolongation):
     ///
-    /// `z = M r`, `ρ = z·r`, `β = (ρ − z·r_old)/ρ_old`, `p = z + β p`, `q = A p`,
-    /// `a = ρ/(p·q)`, `x += a p`, `r −= a q`.
+    /// `z = M r`, `ρ = z·r`, `β = (ρ − z·r_old)/ρ_old`, `p = z + β p`, `q = A p` (computed
+    /// as `−q` by the residual kernel with a zero right-hand side), `a = ρ/(p·q)`, `x += a p`,
+    /// `r −= a q`.
     ///
     /// Each iteration costs one V-cycle, one operator application and three dot products;
     /// `cycles` counts iterations. When the recursive residual meets the target, the true
@@ -345,8 +349,9 @@ impl Multigrid {
                 let beta = (rho - dot_fine(l, &k.z, &k.r_old, &mut k.partial)) / rho_old;
                 axpy_unknown(l, &mut k.p, &k.z, beta);
             }
-            apply(l, h, alpha, &k.p, &mut k.q);
-            let pq = dot_fine(l, &k.p, &k.q, &mut k.partial);
+            // q = −A p by the residual kernel (0 − A p): its branch-free interior loop
+            residual_only(l, h, alpha, &k.p, &k.zero, &mut k.q);
+            let pq = -dot_fine(l, &k.p, &k.q, &mut k.partial);
             // z, p, q, r_old written; dots read 2 arrays each; apply 2; update 5
             self.traffic += bytes0 * (1 + 2 + 2 * 3 + 2 + 5);
             if !(pq > 0.0 && rho > 0.0) {
@@ -691,8 +696,8 @@ fn axpy_unknown(l: &Layout, p: &mut [f64], z: &[f64], beta: f64) {
     });
 }
 
-/// The conjugate-gradient update on the unknown slots: `r_old = r`, `x += a p`, `r −= a q`;
-/// returns max |r|.
+/// The conjugate-gradient update on the unknown slots, with `q = −A p`: `r_old = r`,
+/// `x += a p`, `r += a q`; returns max |r|.
 fn fcg_update(l: &Layout, a: f64, x: &mut [f64], p: &[f64], q: &[f64], r: &mut [f64], r_old: &mut [f64]) -> f64 {
     let (k0, k1) = l.k_range();
     let nzv = l.nzv;
@@ -712,7 +717,7 @@ fn fcg_update(l: &Layout, a: f64, x: &mut [f64], p: &[f64], q: &[f64], r: &mut [
             for k in k0..k1 {
                 ro[k] = r[k];
                 x[k] += a * p[o + k];
-                r[k] -= a * q[o + k];
+                r[k] += a * q[o + k];
                 m = m.max(r[k].abs());
             }
             m
