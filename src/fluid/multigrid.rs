@@ -322,19 +322,13 @@ impl Multigrid {
             if nloc > 0 {
                 let l = &self.levels[0].layout;
                 select_local(l, &k.r, LOCAL_LEVEL * res, &mut k.mark, &mut k.local);
-                for _ in 0..nloc {
-                    rbgs_cols(l, h, alpha, &mut k.z, &k.r, 0, &k.local);
-                    rbgs_cols(l, h, alpha, &mut k.z, &k.r, 1, &k.local);
-                }
+                local_relax(l, h, alpha, &mut k.z, &k.r, &k.local, nloc, [0, 1]);
                 self.traffic += 8 * 4 * nloc as u64 * (k.local.len() * l.nzv) as u64 + 2 * bytes0;
             }
             self.vcycle(&mut k.z, &k.r, alpha);
             if nloc > 0 {
                 let l = &self.levels[0].layout;
-                for _ in 0..nloc {
-                    rbgs_cols(l, h, alpha, &mut k.z, &k.r, 1, &k.local);
-                    rbgs_cols(l, h, alpha, &mut k.z, &k.r, 0, &k.local);
-                }
+                local_relax(l, h, alpha, &mut k.z, &k.r, &k.local, nloc, [1, 0]);
                 self.traffic += 8 * 4 * nloc as u64 * (k.local.len() * l.nzv) as u64;
             }
             cycles += 1;
@@ -683,6 +677,17 @@ fn select_local(l: &Layout, r: &[f64], level: f64, mark: &mut [u8], local: &mut 
     }
     local.clear();
     local.extend(l.unknown.iter().copied().filter(|&c| mark[c as usize] > 0));
+}
+
+/// `sweeps` red–black sweeps on the columns `cols`, the colours in `order` (reversed after the
+/// V-cycle, as its own smoother does).
+#[allow(clippy::too_many_arguments)]
+fn local_relax(l: &Layout, h: f64, alpha: f64, z: &mut [f64], r: &[f64], cols: &[u32], sweeps: u32, order: [usize; 2]) {
+    for _ in 0..sweeps {
+        for color in order {
+            rbgs_cols(l, h, alpha, z, r, color, cols);
+        }
+    }
 }
 
 /// `p = z + β p` on the unknown slots.
@@ -1204,8 +1209,6 @@ pub(crate) mod tests {
         }
     }
 
-    /// Geometries that exercise every boundary branch of the stencil: no-slip walls with the
-    /// second-order closure, a mirror plane, moving z walls, free-slip x planes, an outlet.
     /// The Krylov-accelerated solve (flexible CG preconditioned by one V-cycle, with and
     /// without local relaxation) meets the same target as plain V-cycles, agrees with their
     /// solution to the tolerance, and needs no more cycles; on the pressure problem of the
@@ -1275,6 +1278,8 @@ pub(crate) mod tests {
         }
     }
 
+    /// Geometries that exercise every boundary branch of the stencil: no-slip walls with the
+    /// second-order closure, a mirror plane, moving z walls, free-slip x planes, an outlet.
     pub(crate) fn boundary_zoo() -> Vec<(Geometry, bool)> {
         let mut out = Vec::new();
         for (n, quad) in [(8, true), (8, false), (1, false), (2, true)] {
