@@ -285,7 +285,8 @@ struct RunReliability {
     /// Write a checkpoint every T of simulated time (a/U0), and at the end of the run.
     #[arg(long, value_name = "T")]
     checkpoint_every: Option<f64>,
-    /// Checkpoint file (default: beside the recording, <name>.ckpt). Ctrl-C always writes one.
+    /// Checkpoint file (default: beside the recording, <name>.ckpt). Ctrl-C always writes one;
+    /// named without --checkpoint-every, it is written once, at the end of the run.
     #[arg(long, value_name = "PATH")]
     checkpoint: Option<PathBuf>,
     /// Continue the run saved in this checkpoint (of the same case; stop.t_end may be larger).
@@ -987,6 +988,7 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
         }
     };
     sim.checkpoint_every = rel.checkpoint_every;
+    sim.checkpoint_at_end = rel.checkpoint.is_some();
     // Ctrl-C (or SIGTERM): stop after the current step with a checkpoint; twice: quit at once
     let stop_flag = Arc::new(AtomicBool::new(false));
     match on_ctrl_c(&stop_flag, "stopping after this step (a checkpoint is written); again to quit at once") {

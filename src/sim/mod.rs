@@ -195,6 +195,9 @@ pub struct Simulation {
     /// Hand a checkpoint ([`Observer::checkpoint`]) every this much simulated time, and at the
     /// end of the run.
     pub checkpoint_every: Option<f64>,
+    /// Hand a checkpoint at the end of the run even without `checkpoint_every` (the user named
+    /// a checkpoint file).
+    pub checkpoint_at_end: bool,
     next_checkpoint: f64,
     /// Raised from outside (Ctrl-C): the run stops after the current step, with a checkpoint.
     pub interrupt: Option<Arc<AtomicBool>>,
@@ -320,6 +323,7 @@ impl Simulation {
             exits: Vec::new(),
             profile: Profile::default(),
             checkpoint_every: None,
+            checkpoint_at_end: false,
             next_checkpoint: 0.0,
             interrupt: None,
             resumed: false,
@@ -695,7 +699,7 @@ impl Simulation {
             }
         };
         // the final state: to extend the run later, or to continue an interrupted one
-        if self.checkpoint_every.is_some() || stop == StopReason::Interrupted {
+        if self.checkpoint_every.is_some() || self.checkpoint_at_end || stop == StopReason::Interrupted {
             self.emit_checkpoint(obs)?;
         }
         let wall = start.elapsed().as_secs_f64();

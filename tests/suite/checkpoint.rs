@@ -224,6 +224,10 @@ fn wrong_checkpoints_and_existing_outputs_are_refused() {
     assert!(e.contains("not a capsule-view checkpoint"), "{e}");
     // extending the run past its end works from the final checkpoint
     run_ok(&dir, &["run", "pair.toml", "--t-end", "0.3", "--resume", "a.ckpt"]);
+    // a checkpoint named without --checkpoint-every is written once, at the end, and resumes
+    run_ok(&dir, &["run", "pair.toml", "--save", "e.rrd", "--checkpoint", "end.ckpt"]);
+    assert!(dir.join("end.ckpt").exists(), "--checkpoint alone wrote no checkpoint");
+    run_ok(&dir, &["run", "pair.toml", "--t-end", "0.3", "--resume", "end.ckpt"]);
     // outputs that cannot be written: a folder in the way, a full disk
     std::fs::create_dir_all(dir.join("taken.mcap")).unwrap();
     let e = run_fails(&dir, &["run", "pair.toml", "--save", "c.rrd", "--mcap", "taken.mcap", "--force"]);
