@@ -19,7 +19,7 @@ impl Case {
         }
         lines.push(format!("  geometry              {:?}, Re = {}", c.geometry.kind, c.physics.re));
         lines.push(format!("{r}"));
-        lines.push(match (c.solver.krylov, c.solver.local_sweeps) {
+        lines.push(match (c.solver.krylov, c.solver.local_sweeps()) {
             (crate::case::Krylov::Off, _) => "  linear solvers        multigrid V-cycles (solver.krylov = \"off\")".to_string(),
             (k, 0) => format!("  linear solvers        conjugate gradients preconditioned by one V-cycle (solver.krylov = \"{}\")", k.name()),
             (k, n) => format!(

@@ -180,11 +180,11 @@ pub enum Initial {
 #[serde(rename_all = "lowercase")]
 pub enum Krylov {
     /// Plain V-cycles everywhere.
-    #[default]
     Off,
     /// The pressure solve only.
     Pressure,
-    /// The pressure and the viscous solves that run V-cycles (low Re).
+    /// The pressure and the viscous solves that run V-cycles (low Re): the default.
+    #[default]
     All,
 }
 
@@ -294,11 +294,26 @@ pub struct Solver {
     /// Which solves run conjugate gradients preconditioned by one V-cycle ([`Krylov`]).
     pub krylov: Krylov,
     /// Local relaxation in the Krylov solves' preconditioner: red–black sweeps before and after
-    /// its V-cycle where the residual is large (0–16; 0: none; needs `krylov`).
-    pub local_sweeps: u32,
+    /// its V-cycle where the residual is large (0–16; 0: none; needs `krylov`). Unset:
+    /// [`DEFAULT_LOCAL_SWEEPS`] with `krylov`, none without.
+    pub local_sweeps: Option<u32>,
 }
 
+/// Local sweeps of the Krylov solves when the case does not set `solver.local_sweeps`: with 2 a
+/// 32/L4 passage window needed 3 pressure iterations a step, with 4 it needs 2, and 8 gained
+/// nothing more (docs/performance.md, issue 41, item 4).
+pub const DEFAULT_LOCAL_SWEEPS: u32 = 4;
+
 impl Solver {
+    /// Local red–black sweeps of the Krylov solves' preconditioner (0 when `krylov` is off).
+    pub fn local_sweeps(&self) -> u32 {
+        match (self.krylov, self.local_sweeps) {
+            (Krylov::Off, _) => 0,
+            (_, Some(n)) => n,
+            (_, None) => DEFAULT_LOCAL_SWEEPS,
+        }
+    }
+
     /// Whether the pressure solve runs conjugate gradients ([`Krylov`]).
     pub fn krylov_pressure(&self) -> bool {
         self.krylov != Krylov::Off
@@ -754,17 +769,14 @@ impl Case {
         range("numerics.max_volume_drift", n.max_volume_drift, 0.0, false, 1.0, "0 < max_volume_drift ≤ 1")?;
         range("numerics.mesh_mobility", n.mesh_mobility, 0.0, true, 10.0, "0 ≤ mesh_mobility ≤ 10 (0 = off)")?;
         range("numerics.max_fold_angle", n.max_fold_angle, 30.0, true, 179.0, "30 ≤ max_fold_angle ≤ 179 (degrees)")?;
-        if self.solver.local_sweeps > 16 {
-            return Err(Error::case(
-                "solver.local_sweeps",
-                self.solver.local_sweeps,
-                "0 ≤ local_sweeps ≤ 16 (0 = none)",
-            ));
+        let sweeps = self.solver.local_sweeps.unwrap_or(0);
+        if sweeps > 16 {
+            return Err(Error::case("solver.local_sweeps", sweeps, "0 ≤ local_sweeps ≤ 16 (0 = none)"));
         }
-        if self.solver.local_sweeps > 0 && self.solver.krylov == Krylov::Off {
+        if sweeps > 0 && self.solver.krylov == Krylov::Off {
             return Err(Error::case(
                 "solver.local_sweeps",
-                self.solver.local_sweeps,
+                sweeps,
                 "0 unless solver.krylov is \"pressure\" or \"all\" (local relaxation is part of the Krylov solves' preconditioner)",
             ));
         }
@@ -892,7 +904,6 @@ impl Case {
         // + the coarsest pressure level's band factor, built once (hundreds of MB where the
         // hierarchy stops at 9 cells across, 24 and 48 cells per diameter)
         let coarse_factor_bytes = crate::fluid::multigrid::coarsest_factor_bytes(&geometry)?;
-        let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4) + coarse_factor_bytes;
         // a checkpoint file holds the fluid state (velocity, its old value, the old advection
         // term, the force: 4 × 3 components; pressure and ψ); it is streamed from the solver's
         // own arrays, so writing it needs no more memory
@@ -905,6 +916,15 @@ impl Case {
             _ => 2.1,
         };
         let dt_cfl = (self.numerics.cfl * h / top).min(self.numerics.dt_max);
+        // the Krylov solves' work arrays (r, r_old, z, p, q per solve that runs them; the zero
+        // right-hand side is never written, so its pages stay shared): the pressure, and with
+        // `krylov = "all"` the three velocity solves where they run V-cycles (α h² < 6 at the
+        // CFL step, α ≈ 1.5 Re_a/Δt: low Re). Measured peak, Ca 0.35 at 32/L4: +44 MB at Re 50,
+        // +194 MB at Re 0.01 (docs/performance.md, issue 41, item 4, second part).
+        let viscous_cycles = 1.5 * re_a / dt_cfl * h * h < 6.0;
+        let krylov_solves = usize::from(self.solver.krylov_pressure())
+            + 3 * usize::from(self.solver.krylov_viscous() && viscous_cycles);
+        let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4 + 5 * krylov_solves) + coarse_factor_bytes;
         let _ = n;
         Ok(Resolved {
             n_across: geometry.nz,

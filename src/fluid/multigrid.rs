@@ -254,7 +254,8 @@ impl Multigrid {
     }
 
     /// Accelerate [`Multigrid::solve`] by conjugate gradients with one V-cycle as the
-    /// preconditioner (on), or run plain V-cycles (off, the default). `local_sweeps` > 0 adds
+    /// preconditioner (on; what `solver.krylov` selects by default), or run plain V-cycles
+    /// (off). `local_sweeps` > 0 adds
     /// local relaxation to the preconditioner: that many red–black sweeps before and after its
     /// V-cycle on the columns within two columns of one whose residual exceeds
     /// [`LOCAL_LEVEL`] times the largest (the immersed boundary's spread force, renewed every

@@ -221,7 +221,7 @@ fn new_fluid(case: &Case) -> Result<Fluid> {
         flux_target: periodic.then_some(flux),
         pressure_krylov: case.solver.krylov_pressure(),
         viscous_krylov: case.solver.krylov_viscous(),
-        local_sweeps: case.solver.local_sweeps,
+        local_sweeps: case.solver.local_sweeps(),
     };
     let prof = DuctProfile::new(W);
     let inflow = |x: f64, z: f64| prof.velocity(x, z);
