@@ -735,10 +735,8 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Bench { cells_across, re, steps, repeats, krylov } => {
             let krylov = match krylov.as_deref() {
                 None => capsule_view::case::Solver::default().krylov,
-                Some("off") => capsule_view::case::Krylov::Off,
-                Some("pressure") => capsule_view::case::Krylov::Pressure,
-                Some("all") => capsule_view::case::Krylov::All,
-                Some(other) => anyhow::bail!("--krylov {other}: expected off, pressure or all"),
+                Some(name) => capsule_view::case::Krylov::from_name(name)
+                    .ok_or_else(|| anyhow::anyhow!("--krylov {name}: expected off, pressure or all"))?,
             };
             let bw = bench::copy_bandwidth();
             out!("copy bandwidth (parallel, read+write): {:.2} GB/s", bw / 1e9);

@@ -189,6 +189,11 @@ pub enum Krylov {
 }
 
 impl Krylov {
+    /// The setting whose case-file name is `name` (`"off"`, `"pressure"`, `"all"`).
+    pub fn from_name(name: &str) -> Option<Krylov> {
+        [Krylov::Off, Krylov::Pressure, Krylov::All].into_iter().find(|k| k.name() == name)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Krylov::Off => "off",
@@ -921,7 +926,7 @@ impl Case {
         // `krylov = "all"` the three velocity solves where they run V-cycles (α h² < 6 at the
         // CFL step, α ≈ 1.5 Re_a/Δt: low Re). Measured peak, Ca 0.35 at 32/L4: +44 MB at Re 50,
         // +194 MB at Re 0.01 (docs/performance.md, issue 41, item 4, second part).
-        let viscous_cycles = 1.5 * re_a / dt_cfl * h * h < 6.0;
+        let viscous_cycles = crate::fluid::multigrid::runs_vcycles(1.5 * re_a / dt_cfl, h);
         let krylov_solves = usize::from(self.solver.krylov_pressure())
             + 3 * usize::from(self.solver.krylov_viscous() && viscous_cycles);
         let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4 + 5 * krylov_solves) + coarse_factor_bytes;

@@ -267,13 +267,12 @@ impl Fluid {
     /// geometry has an inlet; it is rescaled so that the discrete inflow equals `inlet_flux`.
     pub fn new(geo: Geometry, cfg: FluidConfig, inlet: Option<Inflow<'_>>) -> Result<Fluid> {
         let singular = geo.pressure_is_singular();
-        let mg = [
+        let mut mg = [
             Multigrid::new(&geo, Var::P, singular)?,
             Multigrid::new(&geo, Var::U, false)?,
             Multigrid::new(&geo, Var::V, false)?,
             Multigrid::new(&geo, Var::W, false)?,
         ];
-        let mut mg = mg;
         mg[0].set_krylov(cfg.pressure_krylov, cfg.local_sweeps);
         mg[1..].iter_mut().for_each(|m| m.set_krylov(cfg.viscous_krylov, cfg.local_sweeps));
         let zeros = |v: usize| vec![0.0; mg[v].layout().len()];

@@ -153,6 +153,13 @@ const DOT_BLOCK: usize = 64;
 /// Δt ∝ h); the pressure (α = 0) and low-Re viscous solves keep the V-cycles.
 const SMOOTH_ONLY_ALPHA_H2: f64 = 6.0;
 
+/// Whether a solve of `(α − Δ_h)` on a level of spacing `h` runs V-cycles (the pressure, the
+/// low-Re viscous solves), rather than smoothing on the finest level only (`α h²` ≥
+/// [`SMOOTH_ONLY_ALPHA_H2`]).
+pub fn runs_vcycles(alpha: f64, h: f64) -> bool {
+    alpha * h * h < SMOOTH_ONLY_ALPHA_H2
+}
+
 /// Smoothing-only cycles a solve tries before it falls back to V-cycles (a safeguard for
 /// boundary rows whose diagonal dominance is weaker than the interior's).
 const SMOOTH_ONLY_MAX: u32 = 8;
@@ -377,21 +384,21 @@ impl Multigrid {
         let target = (tol.rel * bmax).max(tol.abs);
         let bytes0 = 8 * self.levels[0].layout.len() as u64;
         self.traffic += 2 * bytes0; // max |b|
-        let mut res = {
-            let l0 = &mut self.levels[0];
-            residual(&l0.layout, l0.h, alpha, x, b, &mut l0.r)
-        };
-        self.traffic += 3 * bytes0;
-        let mut cycles = 0;
-        let h0 = self.levels[0].h;
-        let smooth_only = alpha * h0 * h0 >= SMOOTH_ONLY_ALPHA_H2;
+        let smooth_only = !runs_vcycles(alpha, self.levels[0].h);
         if !smooth_only {
+            // the Krylov solve computes its own initial residual
             if let Some(mut k) = self.krylov.take() {
                 let st = self.solve_fcg(&mut k, x, b, alpha, tol, target);
                 self.krylov = Some(k);
                 return st;
             }
         }
+        let mut res = {
+            let l0 = &mut self.levels[0];
+            residual(&l0.layout, l0.h, alpha, x, b, &mut l0.r)
+        };
+        self.traffic += 3 * bytes0;
+        let mut cycles = 0;
         while (res > target || cycles < tol.min_cycles) && cycles < tol.max_cycles {
             if smooth_only && cycles < SMOOTH_ONLY_MAX {
                 self.smooth(x, b, alpha);
@@ -724,7 +731,7 @@ fn fcg_update(l: &Layout, a: f64, x: &mut [f64], p: &[f64], q: &[f64], r: &mut [
                 ro[k] = r[k];
                 x[k] += a * p[o + k];
                 r[k] += a * q[o + k];
-                m = m.max(r[k].abs());
+                m = max_abs(m, r[k]);
             }
             m
         })
