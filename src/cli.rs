@@ -10,15 +10,16 @@ macro_rules! out {
     }};
 }
 use capsule_view::bench;
-use capsule_view::case::Case;
-use capsule_view::checkpoint::Checkpoint;
+use capsule_view::case::{Case, Initial};
+use capsule_view::checkpoint::{self, Checkpoint};
 use capsule_view::error::Error;
+use capsule_view::fluid::FluidState;
 use capsule_view::log::meta as log_meta;
 use capsule_view::log::McapSink;
 use capsule_view::record::rerun_sink::{self, Display, RerunSink, Target};
 use capsule_view::record::CheckpointTarget;
 use capsule_view::record::Recorders;
-use capsule_view::sim::{Profile, Progress, Simulation, StopReason};
+use capsule_view::sim::{base, Profile, Progress, Simulation, StopReason};
 use capsule_view::sweep::{self, Overrides};
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
@@ -791,6 +792,44 @@ fn stage_line(profile: &Profile) -> String {
     stages.join(", ")
 }
 
+/// Folder of the cached base flows ([`capsule_view::sim::base`]), relative to the working
+/// directory.
+pub const BASE_CACHE: &str = "recordings/base";
+
+/// The base flow of a case that starts from it (`numerics.initial = "steady"`), read from
+/// [`BASE_CACHE`] when a file there holds it for this case's [`base::base_case`], else computed
+/// and written there; `None` for other cases.
+fn cached_base_flow(case: &Case, progress: &mut dyn FnMut(&Progress)) -> Result<Option<FluidState>> {
+    if case.numerics.initial != Initial::Steady {
+        return Ok(None);
+    }
+    let d = base::base_case(case);
+    let path = Path::new(BASE_CACHE).join(base::cache_name(case));
+    if path.exists() {
+        match Checkpoint::read(&path).and_then(|c| c.check_case(&d, &path).map(|_| c)) {
+            Ok(c) => {
+                eprintln!("  base flow from {} (t = {:.2} a/U0)", path.display(), c.state.fluid.time);
+                return Ok(Some(c.state.fluid));
+            }
+            Err(e) => eprintln!("  base flow in {} not usable ({e}); computing it again", path.display()),
+        }
+    }
+    eprintln!(
+        "  computing the base flow (the case without capsules, to max|∂u/∂t| < {:.1e})",
+        d.stop.steady_tol.unwrap_or(0.0)
+    );
+    let sim = base::base_run(case, progress)?;
+    create_parent(&path)?;
+    checkpoint::write(&d, None, &sim.view(), &path)?;
+    eprintln!(
+        "  base flow steady at t = {:.2} a/U0 after {} steps; saved to {}",
+        sim.fluid.time,
+        sim.fluid.steps,
+        path.display()
+    );
+    Ok(Some(sim.fluid.state()))
+}
+
 /// This process's peak resident memory (Linux: VmHWM of /proc/self/status), MB.
 fn peak_memory_mb() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -973,7 +1012,8 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
                 c.state.fluid.steps,
                 c.state.fluid.time
             );
-            Simulation::resume(case, c.state)?
+            let base = cached_base_flow(case, &mut report)?;
+            Simulation::resume_with_base(case, c.state, base)?
         }
         None => {
             if let Some((r, t)) = case.release.as_ref().and_then(|r| r.prerelax.map(|t| (r, t))) {
@@ -982,7 +1022,8 @@ fn run(case: &Case, case_path: &Path, sinks: Option<Sinks>, plain: bool, rel: &R
                     r.prerelax_length
                 );
             }
-            Simulation::from_case_reporting(case, &mut report)?
+            let base = cached_base_flow(case, &mut report)?;
+            Simulation::from_case_with_base(case, base, &mut report)?
         }
     };
     sim.checkpoint_every = rel.checkpoint_every;

@@ -172,6 +172,28 @@ pub enum Initial {
     /// The developed duct profile in every straight arm, projected (default).
     #[default]
     Developed,
+    /// The steady flow of the empty domain (the base flow of [`Window`], computed first by
+    /// running the case without capsules to `window.base_tol`): the capsules are released
+    /// into a flow that no longer changes. Required with `numerics.window`.
+    Steady,
+}
+
+/// `[numerics.window]`: solve only the cells near the capsules and hold the rest at the
+/// steady flow without capsules ([`crate::fluid::window`]).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Window {
+    /// Distance (a) from each capsule's bounding box to its box's edge, before rounding out
+    /// to whole coarsest-level cells.
+    pub margin: f64,
+    /// The base flow is steady when max|∂u/∂t| < base_tol (U0²/a).
+    pub base_tol: f64,
+}
+
+impl Default for Window {
+    fn default() -> Self {
+        Window { margin: 5.0, base_tol: 1e-5 }
+    }
 }
 
 /// Which fluid solves run conjugate gradients preconditioned by one V-cycle
@@ -258,6 +280,8 @@ pub struct Numerics {
     /// `β (I − n nᵀ)(F − a f̄)/(6π Ca √a)` for the part of the membrane force the kernel cannot
     /// carry. Default 0.3 (docs/stability.md §8); 0 = off (the plain IB node velocity).
     pub mesh_mobility: f64,
+    /// The fine window ([`Window`]); `None`: every cell is solved for.
+    pub window: Option<Window>,
 }
 
 impl Default for Numerics {
@@ -286,6 +310,7 @@ impl Default for Numerics {
             // holds the mesh from β = 0.1 on; passage metrics agree within 0.1 % over
             // β = 0.1–1; 0.3 leaves Δt at the CFL step at 32/L4 for Ca ≥ 0.15 (stability.md §8)
             mesh_mobility: 0.3,
+            window: None,
         }
     }
 }
@@ -774,6 +799,30 @@ impl Case {
         range("numerics.max_volume_drift", n.max_volume_drift, 0.0, false, 1.0, "0 < max_volume_drift ≤ 1")?;
         range("numerics.mesh_mobility", n.mesh_mobility, 0.0, true, 10.0, "0 ≤ mesh_mobility ≤ 10 (0 = off)")?;
         range("numerics.max_fold_angle", n.max_fold_angle, 30.0, true, 179.0, "30 ≤ max_fold_angle ≤ 179 (degrees)")?;
+        if let Some(w) = &n.window {
+            range("numerics.window.margin", w.margin, 0.0, false, 1000.0, "0 < margin ≤ 1000 (a)")?;
+            range("numerics.window.base_tol", w.base_tol, 1e-12, true, 1e-2, "1e-12 ≤ base_tol ≤ 1e-2 (U0²/a)")?;
+            if g.kind != GeometryKind::Corner {
+                return Err(Error::case(
+                    "numerics.window",
+                    "set",
+                    "only for kind = \"corner\" (the base flow is the empty corner's)",
+                ));
+            }
+            if n.initial != Initial::Steady {
+                return Err(Error::case(
+                    "numerics.initial",
+                    format!("{:?}", n.initial).to_lowercase(),
+                    "\"steady\" with numerics.window (the held cells must be a steady flow)",
+                ));
+            }
+            if self.release.as_ref().is_some_and(|r| r.prerelax.is_some()) {
+                return Err(Error::case("release.prerelax", "set", "unset with numerics.window"));
+            }
+        }
+        if n.initial == Initial::Steady && g.kind != GeometryKind::Corner {
+            return Err(Error::case("numerics.initial", "steady", "only for kind = \"corner\""));
+        }
         let sweeps = self.solver.local_sweeps.unwrap_or(0);
         if sweeps > 16 {
             return Err(Error::case("solver.local_sweeps", sweeps, "0 ≤ local_sweeps ≤ 16 (0 = none)"));

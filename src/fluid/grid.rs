@@ -324,6 +324,22 @@ impl Layout {
     /// `(8/3) U_w` (closure) or `2 U_w` (reflection) to the ghost, a source term handled by
     /// [`super::multigrid::add_wall_source`].
     pub fn build(geo: &Geometry, var: Var, quad: bool) -> Result<Layout> {
+        Layout::build_masked(geo, var, quad, None)
+    }
+
+    /// [`Layout::build`] with only the cells where `active(i, j)` holds solved for (the fine
+    /// window, [`super::window`]): the other cells' slots stay stored but become `Fixed`, and
+    /// so does every face with an inactive cell on either side. A velocity slot next to an
+    /// inactive column reads its stored (held) value, a Dirichlet condition one cell away; the
+    /// pressure sees the window's edge as a wall (zero normal gradient), as it sees every face
+    /// whose normal velocity is imposed.
+    pub fn build_masked(
+        geo: &Geometry,
+        var: Var,
+        quad: bool,
+        active: Option<&dyn Fn(i32, i32) -> bool>,
+    ) -> Result<Layout> {
+        let on = |i: i32, j: i32| active.is_none_or(|f| f(i, j));
         let ny = geo.ny() as i32;
         let nzv = if var == Var::W { geo.nz + 1 } else { geo.nz };
         // 1. positions and status
@@ -334,7 +350,7 @@ impl Layout {
                 for (j, r) in geo.rows.iter().enumerate() {
                     row_index.push((r.x0, r.x1, cols.len()));
                     for i in r.x0..r.x1 {
-                        cols.push((i, j as i32, Status::Unknown));
+                        cols.push((i, j as i32, if on(i, j as i32) { Status::Unknown } else { Status::Fixed }));
                     }
                 }
             }
@@ -342,7 +358,8 @@ impl Layout {
                 for (j, r) in geo.rows.iter().enumerate() {
                     row_index.push((r.x0, r.x1 + 1, cols.len()));
                     for i in r.x0..=r.x1 {
-                        let st = if i == r.x0 {
+                        let j = j as i32;
+                        let st = if i == r.x0 || !on(i - 1, j) || (i < r.x1 && !on(i, j)) {
                             Status::Fixed
                         } else if i == r.x1 {
                             if r.outlet {
@@ -353,7 +370,7 @@ impl Layout {
                         } else {
                             Status::Unknown
                         };
-                        cols.push((i, j as i32, st));
+                        cols.push((i, j, st));
                     }
                 }
             }
@@ -375,7 +392,7 @@ impl Layout {
                                 jf
                             )));
                         }
-                        let st = if a && b { Status::Unknown } else { Status::Fixed };
+                        let st = if a && b && on(i, jf - 1) && on(i, jf) { Status::Unknown } else { Status::Fixed };
                         cols.push((i, jf, st));
                     }
                 }
@@ -414,6 +431,10 @@ impl Layout {
             for (d, (di, dj)) in dirs.iter().enumerate() {
                 let axis = if *di != 0 { 0 } else { 1 };
                 match layout.col_at(i + di, j + dj) {
+                    // the pressure: an inactive neighbour cell is a wall (its face is imposed)
+                    Some(c) if var == Var::P && cols[c as usize].2 != Status::Unknown => {
+                        selfc[d] = 1.0;
+                    }
                     Some(c) => {
                         let nst = cols[c as usize].2;
                         if nst == Status::Outlet && var.node_dir() == Some(axis) {

@@ -52,12 +52,14 @@ pub mod band;
 pub mod grid;
 pub mod multigrid;
 pub mod ops;
+pub mod window;
 
 use crate::error::{Error, Result};
 use grid::{Geometry, Layout, Status, Var, XM};
 use multigrid::{Multigrid, SolveStats, Tolerance};
 use ops::Mac;
 use rayon::prelude::*;
+use window::Window;
 
 /// Solver settings (already validated by `case`).
 #[derive(Clone, Debug)]
@@ -244,6 +246,10 @@ pub struct Fluid {
     pub last: StepStats,
     pub times: StageTimes,
     pub traffic: StageTraffic,
+    /// The steady flow without capsules that holds the cells outside the window ([`window`]).
+    base: Option<Box<FluidState>>,
+    /// The cells solved for; `None`: every cell.
+    window: Option<Window>,
 }
 
 fn mac(mg: &[Multigrid; 4]) -> Mac<'_> {
@@ -298,6 +304,8 @@ impl Fluid {
             last: StepStats::default(),
             times: StageTimes::default(),
             traffic: StageTraffic::default(),
+            base: None,
+            window: None,
         };
         if let Some((profile, flux)) = inlet {
             f.set_inlet(profile, flux)?;
@@ -423,6 +431,121 @@ impl Fluid {
         // the increment that projected the initial field says nothing about the first step's
         self.psi.iter_mut().for_each(|v| *v = 0.0);
         self.dt_old = None;
+    }
+
+    /// Start from the steady state `base` of this fluid (the clock at 0) and keep it as the
+    /// flow that holds the cells outside a window ([`Fluid::set_window`]).
+    pub fn start_from_base(&mut self, base: FluidState) -> Result<()> {
+        let mut s = base.clone();
+        s.vel_old = s.vel.clone();
+        s.psi.iter_mut().for_each(|v| *v = 0.0);
+        s.force.iter_mut().for_each(|f| f.iter_mut().for_each(|v| *v = 0.0));
+        (s.dt_old, s.time, s.steps) = (None, 0.0, 0);
+        self.restore(s)?;
+        for a in 0..3 {
+            self.star[a].copy_from_slice(&self.vel[a]);
+        }
+        self.base = Some(Box::new(base));
+        Ok(())
+    }
+
+    /// The base flow of a windowed run, if one is held.
+    pub fn base(&self) -> Option<&FluidState> {
+        self.base.as_deref()
+    }
+
+    /// The region solved for (`None`: every cell).
+    pub fn window(&self) -> Option<&Window> {
+        self.window.as_ref()
+    }
+
+    /// Solve from now on only on the cells of `w` ([`window`]); needs the base flow
+    /// ([`Fluid::start_from_base`]). Slots that leave the region take the base flow's values,
+    /// the solvers are rebuilt on it, and the velocity is projected again (returned: that
+    /// pressure solve). Nothing happens when `w` is the current window.
+    pub fn set_window(&mut self, w: Window) -> Result<Option<SolveStats>> {
+        self.rebuild_window(w, true)
+    }
+
+    /// Keep `base` as the base flow of a run continued from a checkpoint (the state is
+    /// restored already).
+    pub fn hold_base(&mut self, base: FluidState) {
+        self.base = Some(Box::new(base));
+    }
+
+    /// The solvers of window `w` for a run continued from a checkpoint: the restored state is
+    /// already that of the window, so nothing is reset or projected.
+    pub fn resume_window(&mut self, w: Window) -> Result<()> {
+        self.rebuild_window(w, false).map(|_| ())
+    }
+
+    fn rebuild_window(&mut self, w: Window, reset: bool) -> Result<Option<SolveStats>> {
+        if self.window.as_ref() == Some(&w) {
+            return Ok(None);
+        }
+        let base = self.base.take().ok_or_else(|| Error::Geometry("a window needs the base flow".into()))?;
+        let geo = &self.geo;
+        let active = |i: i32, j: i32| w.active(i, j);
+        let mask: Option<&dyn Fn(i32, i32) -> bool> = Some(&active);
+        let u = Multigrid::new_masked(geo, Var::U, false, mask)?;
+        let outlet = u.layout().columns.iter().any(|c| c.status == Status::Outlet);
+        let singular = geo.pressure_is_singular() || !outlet;
+        let mut mg = [
+            Multigrid::new_masked(geo, Var::P, singular, mask)?,
+            u,
+            Multigrid::new_masked(geo, Var::V, false, mask)?,
+            Multigrid::new_masked(geo, Var::W, false, mask)?,
+        ];
+        if mg[0].layout().unknown.is_empty() {
+            self.base = Some(base);
+            return Err(Error::Geometry("the window holds no fluid cell".into()));
+        }
+        mg[0].set_krylov(self.cfg.pressure_krylov, self.cfg.local_sweeps);
+        mg[1..].iter_mut().for_each(|m| m.set_krylov(self.cfg.viscous_krylov, self.cfg.local_sweeps));
+        if !reset {
+            self.mg = mg;
+            self.window = Some(w);
+            self.base = Some(base);
+            return Ok(None);
+        }
+        // slots that leave the solved region take the base flow's values
+        let left = |old: &Layout, new: &Layout, c: usize| {
+            old.columns[c].status != Status::Fixed && new.columns[c].status == Status::Fixed
+        };
+        for a in 0..3 {
+            let (old, new) = (self.mg[a + 1].layout(), mg[a + 1].layout());
+            for c in (0..new.columns.len()).filter(|&c| left(old, new, c)) {
+                let r = new.base(c as u32)..new.base(c as u32) + new.nzv;
+                self.vel[a][r.clone()].copy_from_slice(&base.vel[a][r.clone()]);
+                self.vel_old[a][r.clone()].copy_from_slice(&base.vel[a][r.clone()]);
+                self.adv_old[a][r.clone()].copy_from_slice(&base.adv_old[a][r]);
+            }
+        }
+        let (old, new) = (self.mg[0].layout(), mg[0].layout());
+        for c in (0..new.columns.len()).filter(|&c| left(old, new, c)) {
+            let r = new.base(c as u32)..new.base(c as u32) + new.nzv;
+            self.p[r.clone()].copy_from_slice(&base.p[r.clone()]);
+            self.psi[r].iter_mut().for_each(|v| *v = 0.0);
+        }
+        self.mg = mg;
+        self.window = Some(w);
+        self.base = Some(base);
+        // project: the reset moved the window's edge faces to the base flow
+        for a in 0..3 {
+            self.star[a].copy_from_slice(&self.vel[a]);
+        }
+        let m = mac(&self.mg);
+        ops::divergence(&m, &self.star, &mut self.div);
+        self.div.par_iter_mut().for_each(|d| *d = -*d);
+        let tol =
+            Tolerance { rel: 0.0, abs: self.cfg.div_tol / self.geo.h, max_cycles: self.cfg.max_cycles, min_cycles: 1 };
+        let mut phi = vec![0.0; self.p.len()];
+        let st = self.mg[0].solve(&mut phi, &self.div, 0.0, tol);
+        ops::add_gradient(&mac(&self.mg), &phi, -1.0, &mut self.star, true);
+        for a in 0..3 {
+            self.vel[a].copy_from_slice(&self.star[a]);
+        }
+        Ok(Some(st))
     }
 
     /// Advance the flow by `dt`.
@@ -560,9 +683,14 @@ impl Fluid {
         let st = self.mg[0].solve(&mut self.psi, &self.div, 0.0, tol);
         let m = mac(&self.mg);
         ops::add_gradient(&m, &self.psi, -1.0, &mut self.star, true);
-        // rotational form: p += α ψ − ∇·u*  (self.div holds −∇·u*)
-        let (p, psi, div) = (&mut self.p, &self.psi, &self.div);
-        p.par_iter_mut().zip(psi.par_iter()).zip(div.par_iter()).for_each(|((p, s), d)| *p += alpha * s + d);
+        // rotational form: p += α ψ − ∇·u*  (self.div holds −∇·u*), in the solved cells
+        let (psi, div) = (&self.psi, &self.div);
+        grid::for_each_unknown_column(self.mg[0].layout(), &mut self.p, |c, _, p| {
+            let b = (c as usize + 1) * p.len();
+            for (k, p) in p.iter_mut().enumerate() {
+                *p += alpha * psi[b + k] + div[b + k];
+            }
+        });
         st
     }
 

@@ -176,12 +176,29 @@ const PAR_MIN: usize = 32;
 impl Multigrid {
     /// Build the hierarchy of `var` from the finest geometry down to the last exact halving.
     pub fn new(geo: &Geometry, var: Var, singular: bool) -> Result<Multigrid> {
+        Multigrid::new_masked(geo, var, singular, None)
+    }
+
+    /// [`Multigrid::new`] solving only on the finest cells where `active(i, j)` holds (the fine
+    /// window, [`super::window`]). A coarse cell is solved for when all its finest cells are,
+    /// so every level's active region lies inside the finest one's; with a window aligned to
+    /// the coarsest cells ([`super::window::Window::block`]) the levels cover the same region.
+    pub fn new_masked(
+        geo: &Geometry,
+        var: Var,
+        singular: bool,
+        active: Option<&dyn Fn(i32, i32) -> bool>,
+    ) -> Result<Multigrid> {
         let grids = geo.multigrid_hierarchy();
         let mut levels = Vec::with_capacity(grids.len());
         for (n, g) in grids.iter().enumerate() {
             // second-order wall closure on the finest level only (when there are coarse ones)
             let first = n == 0;
-            let layout = Layout::build(g, var, first && grids.len() > 1)?;
+            let r = (g.h / geo.h).round() as i32;
+            let coarse_active =
+                |i: i32, j: i32| active.is_none_or(|f| (0..r).all(|a| (0..r).all(|b| f(i * r + a, j * r + b))));
+            let mask: Option<&dyn Fn(i32, i32) -> bool> = active.map(|_| &coarse_active as &dyn Fn(i32, i32) -> bool);
+            let layout = Layout::build_masked(g, var, first && grids.len() > 1, mask)?;
             let len = layout.len();
             levels.push(Level {
                 layout,

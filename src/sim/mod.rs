@@ -33,7 +33,8 @@ use crate::case::{Case, GeometryKind, Initial};
 use crate::diagnostics::{self, CapsuleScalars, MidPlane, PairScalars};
 use crate::error::{Error, Result};
 use crate::fluid::grid::Status;
-use crate::fluid::{slot_position, Fluid, FluidConfig};
+use crate::fluid::window::Window;
+use crate::fluid::{slot_position, Fluid, FluidConfig, FluidState};
 use crate::membrane::proximity::{membrane_gap, Surface};
 use crate::scene::{profile::DuctProfile, walls::wall_distance, W};
 use observe::{MeshFrame, Observer, SimState, SimStateView, Wants};
@@ -42,6 +43,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
+pub mod base;
 pub mod observe;
 pub mod prerelax;
 mod release;
@@ -103,12 +105,15 @@ pub struct Profile {
     /// Diagnostics, slices, meshes and the sinks (on this thread; Rerun's encoder threads run
     /// beside it).
     pub recording: f64,
+    /// Moving the fine window: the solvers rebuilt on the new region and its projection.
+    pub regrid: f64,
 }
 
 impl Profile {
     /// (stage, seconds), in step order.
-    pub fn rows(&self) -> [(&'static str, f64); 12] {
+    pub fn rows(&self) -> [(&'static str, f64); 13] {
         [
+            ("regrid", self.regrid),
             ("interpolation", self.interpolation),
             ("membrane elastic", self.elastic),
             ("membrane bending", self.bending),
@@ -144,6 +149,7 @@ impl Profile {
             spectrum: d(self.spectrum, earlier.spectrum),
             checks: d(self.checks, earlier.checks),
             recording: d(self.recording, earlier.recording),
+            regrid: d(self.regrid, earlier.regrid),
         }
     }
 }
@@ -203,6 +209,20 @@ pub struct Simulation {
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Continued from a checkpoint: the outputs of the current step were recorded before.
     resumed: bool,
+    /// The fine window's margin (a) and block (finest cells per coarsest cell), when the case
+    /// has one.
+    window: Option<(f64, i32)>,
+    /// Times the window moved.
+    pub regrids: u64,
+}
+
+/// Kernel half-width plus the staggering: a node is this many cells inside the window.
+pub const WINDOW_DEPTH: f64 = 3.0;
+
+/// Finest cells per coarsest multigrid cell of `geo`: the fine window's boxes are whole blocks
+/// of it, so every level solves on the same region.
+fn fluid_block(geo: &crate::fluid::grid::Geometry) -> i32 {
+    geo.multigrid_hierarchy().last().map_or(1, |c| (c.h / geo.h).round() as i32)
 }
 
 /// The fluid solver of a case (geometry, multigrid, inflow), at rest.
@@ -238,13 +258,33 @@ impl Simulation {
     /// [`Simulation::from_case`]; `progress` sees the steps of a pre-relaxation run
     /// (`release.prerelax`, [`prerelax`]), if any.
     pub fn from_case_reporting(case: &Case, progress: &mut dyn FnMut(&Progress)) -> Result<Simulation> {
+        let base = match case.numerics.initial {
+            Initial::Steady => Some(base::base_flow(case, progress)?),
+            _ => None,
+        };
+        Simulation::from_case_with_base(case, base, progress)
+    }
+
+    /// [`Simulation::from_case_reporting`] with the base flow of `numerics.initial = "steady"`
+    /// given ([`base::base_flow`] of this case, or of any case with the same
+    /// [`base::base_case`]): computed when `None` and the case needs it.
+    pub fn from_case_with_base(
+        case: &Case,
+        base: Option<FluidState>,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Simulation> {
         let n = &case.numerics;
         let mut fluid = new_fluid(case)?;
+        let base = match (n.initial, base) {
+            (Initial::Steady, None) => Some(base::base_flow(case, progress)?),
+            (Initial::Steady, b) => b,
+            _ => None,
+        };
         let prof = DuctProfile::new(W);
         let g = fluid.geo.clone();
         let initial = |a: usize, x: [f64; 3]| -> f64 {
             match (n.initial, case.geometry.kind) {
-                (Initial::Rest, _) => 0.0,
+                (Initial::Rest | Initial::Steady, _) => 0.0,
                 (Initial::Developed, GeometryKind::Duct) => {
                     if a == 1 {
                         prof.velocity(x[0], x[2])
@@ -269,7 +309,10 @@ impl Simulation {
         let relaxed = match case.release.as_ref().filter(|r| r.prerelax.is_some()) {
             Some(r) => Some(prerelax::insert(&mut prerelax::relax(case, progress)?, r, &mut fluid, &initial)?),
             None => {
-                fluid.set_velocity(initial);
+                match base {
+                    Some(b) => fluid.start_from_base(b)?,
+                    None => fluid.set_velocity(initial),
+                }
                 None
             }
         };
@@ -288,6 +331,7 @@ impl Simulation {
         }
         let release = release_protocol(case, &fluid, 1)?;
         let mut sim = Simulation::assemble(case, fluid, capsules, release);
+        sim.regrid()?;
         // forces, velocities and membrane limits of the initial state, for the first output
         sim.interpolate()?;
         sim.forces()?;
@@ -327,6 +371,8 @@ impl Simulation {
             next_checkpoint: 0.0,
             interrupt: None,
             resumed: false,
+            window: n.window.as_ref().map(|w| (w.margin, fluid_block(&case.geometry()))),
+            regrids: 0,
         }
     }
 
@@ -357,6 +403,21 @@ impl Simulation {
     /// fingerprint, [`crate::checkpoint::Checkpoint::check_case`]). No pre-relaxation runs; the
     /// next [`Simulation::run`] records from the step after the saved one.
     pub fn resume(case: &Case, state: SimState) -> Result<Simulation> {
+        let base = match case.numerics.window {
+            Some(_) => Some(base::base_flow(case, &mut |_| {})?),
+            None => None,
+        };
+        Simulation::resume_with_base(case, state, base)
+    }
+
+    /// [`Simulation::resume`] with the base flow of a windowed case given (computed when
+    /// `None` and the case has a window).
+    pub fn resume_with_base(case: &Case, state: SimState, base: Option<FluidState>) -> Result<Simulation> {
+        let base = match (&case.numerics.window, base) {
+            (Some(_), None) => Some(base::base_flow(case, &mut |_| {})?),
+            (Some(_), b) => b,
+            (None, _) => None,
+        };
         let mut fluid = new_fluid(case)?;
         let SimState {
             fluid: fs,
@@ -373,6 +434,9 @@ impl Simulation {
             spectrum_every,
         } = state;
         fluid.restore(fs)?;
+        if let Some(b) = base {
+            fluid.hold_base(b);
+        }
         let mut capsules = Vec::with_capacity(cs.len());
         if !cs.is_empty() {
             let params = case
@@ -396,7 +460,72 @@ impl Simulation {
         (sim.max_near_wall, sim.exits, sim.resumed) = (max_near_wall, exits, true);
         (sim.next_spectrum, sim.spectrum_every) = (next_spectrum, spectrum_every);
         sim.dt_membrane = sim.membrane_limits();
+        if let Some(w) = sim.target_window() {
+            sim.fluid.resume_window(w)?;
+        }
+        sim.check_window()?;
         Ok(sim)
+    }
+
+    /// The window the capsules ask for now (`None`: no window, or no capsule).
+    fn target_window(&self) -> Option<Window> {
+        let (margin, block) = self.window?;
+        if self.capsules.is_empty() {
+            return None;
+        }
+        let bounds: Vec<([f64; 2], [f64; 2])> = self
+            .capsules
+            .iter()
+            .map(|c| {
+                let mut lo = [f64::INFINITY; 2];
+                let mut hi = [f64::NEG_INFINITY; 2];
+                for p in &c.x {
+                    for d in 0..2 {
+                        lo[d] = lo[d].min(p[d]);
+                        hi[d] = hi[d].max(p[d]);
+                    }
+                }
+                (lo, hi)
+            })
+            .collect();
+        let g = &self.fluid.geo;
+        Some(Window::around(&bounds, margin, g.h, [g.origin[0], g.origin[1]], block))
+    }
+
+    /// Stage 0: move the fine window to the capsules (when the case has one); then every
+    /// node's kernel must lie inside it.
+    fn regrid(&mut self) -> Result<()> {
+        let t = Instant::now();
+        if let Some(w) = self.target_window() {
+            if self.fluid.set_window(w)?.is_some() {
+                self.regrids += 1;
+            }
+        }
+        self.check_window()?;
+        self.profile.regrid += t.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Every node at least [`WINDOW_DEPTH`] cells inside the window, else a diagnosis.
+    fn check_window(&self) -> Result<()> {
+        let Some(w) = self.fluid.window() else { return Ok(()) };
+        let g = &self.fluid.geo;
+        for c in &self.capsules {
+            for (n, p) in c.x.iter().enumerate() {
+                let (x, y) = ((p[0] - g.origin[0]) / g.h, (p[1] - g.origin[1]) / g.h);
+                if w.depth(x, y).is_none_or(|d| d < WINDOW_DEPTH) {
+                    return Err(Error::Unstable {
+                        step: self.fluid.steps,
+                        time: self.fluid.time,
+                        message: format!(
+                            "capsule {}, node {n} at ({:.3}, {:.3}, {:.3}) a lies within {WINDOW_DEPTH} cells of the fine window's edge (boxes {:?}): its kernel would reach held cells; raise numerics.window.margin",
+                            c.id, p[0], p[1], p[2], w.boxes
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Hand a checkpoint to `obs`, after scheduling the next one.
@@ -477,7 +606,8 @@ impl Simulation {
             *since = now;
             d
         };
-        let mut t = 0.0;
+        self.regrid()?;
+        let mut t = clock.elapsed().as_secs_f64();
         self.interpolate()?;
         self.profile.interpolation += lap(&mut t);
         self.forces()?;
