@@ -27,6 +27,46 @@ impl Case {
                 k.name()
             ),
         });
+        if let Some(w) = &c.numerics.window {
+            let geo = c.geometry();
+            let block = geo.multigrid_hierarchy().last().map_or(1, |g| (g.h / geo.h).round() as i32);
+            let start = match (&c.release, c.capsule.as_ref().and_then(|k| k.position)) {
+                (Some(rel), _) => Some(rel.centre()),
+                (None, p) => p,
+            };
+            lines.push(format!(
+                "  fine window           margin {} a around each capsule, in blocks of {block} cells ({} a); the rest held at the steady base flow (to max|∂u/∂t| < {:.1e})",
+                w.margin,
+                block as f64 * geo.h,
+                w.base_tol
+            ));
+            if let Some(p) = start {
+                let win = crate::fluid::window::Window::around(
+                    &[([p[0] - 1.0, p[1] - 1.0], [p[0] + 1.0, p[1] + 1.0])],
+                    w.margin,
+                    geo.h,
+                    [geo.origin[0], geo.origin[1]],
+                    block,
+                );
+                let active: usize = geo
+                    .rows
+                    .iter()
+                    .enumerate()
+                    .map(|(j, row)| (row.x0..row.x1).filter(|&i| win.active(i, j as i32)).count())
+                    .sum::<usize>()
+                    * geo.nz;
+                let b = win.boxes[0];
+                lines.push(format!(
+                    "  window at release     cells i {}..{}, j {}..{}: {active} of {} fluid cells ({:.1} %) solved for",
+                    b.i0,
+                    b.i1,
+                    b.j0,
+                    b.j1,
+                    geo.cell_count(),
+                    100.0 * active as f64 / geo.cell_count() as f64
+                ));
+            }
+        }
         if let Some(cap) = &c.capsule {
             let mesh = crate::membrane::Mesh::icosphere(cap.mesh_level)?;
             let nodes = mesh.n_nodes();

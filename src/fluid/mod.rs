@@ -502,6 +502,18 @@ impl Fluid {
         }
         mg[0].set_krylov(self.cfg.pressure_krylov, self.cfg.local_sweeps);
         mg[1..].iter_mut().for_each(|m| m.set_krylov(self.cfg.viscous_krylov, self.cfg.local_sweeps));
+        // the advection terms of the held slots are the base flow's, in both buffers that the
+        // steps rotate: a slot that enters the window then starts its SBDF2 history from them
+        for a in 0..3 {
+            let l = mg[a + 1].layout();
+            for (c, col) in l.columns.iter().enumerate() {
+                if col.status == Status::Fixed {
+                    let r = l.base(c as u32)..l.base(c as u32) + l.nzv;
+                    self.adv[a][r.clone()].copy_from_slice(&base.adv_old[a][r.clone()]);
+                    self.adv_old[a][r.clone()].copy_from_slice(&base.adv_old[a][r]);
+                }
+            }
+        }
         if !reset {
             self.mg = mg;
             self.window = Some(w);
@@ -517,8 +529,7 @@ impl Fluid {
             for c in (0..new.columns.len()).filter(|&c| left(old, new, c)) {
                 let r = new.base(c as u32)..new.base(c as u32) + new.nzv;
                 self.vel[a][r.clone()].copy_from_slice(&base.vel[a][r.clone()]);
-                self.vel_old[a][r.clone()].copy_from_slice(&base.vel[a][r.clone()]);
-                self.adv_old[a][r.clone()].copy_from_slice(&base.adv_old[a][r]);
+                self.vel_old[a][r.clone()].copy_from_slice(&base.vel[a][r]);
             }
         }
         let (old, new) = (self.mg[0].layout(), mg[0].layout());

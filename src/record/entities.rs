@@ -5,6 +5,8 @@
 use crate::log::names;
 
 pub const WALLS: &str = "world/walls";
+/// The fine window's boxes (`numerics.window`), translucent.
+pub const WINDOW: &str = "world/window";
 /// Mid-plane images for the 2D view (one pixel per cell, values as f32).
 pub const SLICE_SPEED: &str = "slice/speed";
 pub const SLICE_PRESSURE: &str = "slice/pressure";

@@ -192,4 +192,11 @@ impl Observer for Recorders {
         }
         Ok(())
     }
+
+    fn window(&mut self, step: u64, t: f64, boxes: &[[[f64; 3]; 2]]) -> Result<()> {
+        if let Some(r) = self.rerun.as_mut() {
+            r.window(step, t, boxes)?;
+        }
+        Ok(())
+    }
 }

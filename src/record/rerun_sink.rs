@@ -806,6 +806,18 @@ impl RerunSink {
         self.tracks.entry(f.id).or_default().push(&self.rec, f.id, c)
     }
 
+    /// The fine window: one translucent box per region solved for.
+    pub fn window(&mut self, step: u64, t: f64, boxes: &[[[f64; 3]; 2]]) -> Result<()> {
+        self.time(step, t);
+        let half = |b: &[[f64; 3]; 2]| [0, 1, 2].map(|d| (0.5 * (b[1][d] - b[0][d])) as f32);
+        let centre = |b: &[[f64; 3]; 2]| [0, 1, 2].map(|d| (0.5 * (b[1][d] + b[0][d])) as f32);
+        let arch = rerun::Boxes3D::from_centers_and_half_sizes(boxes.iter().map(centre), boxes.iter().map(half))
+            .with_colors([rerun::Color::from_unmultiplied_rgba(255, 200, 60, 40)])
+            .with_fill_mode(rerun::FillMode::Solid)
+            .with_labels(boxes.iter().enumerate().map(|(k, _)| format!("fine window {k}")));
+        self.rec.log(entities::WINDOW, &arch).map_err(rr)
+    }
+
     /// Send the buffered scalar series and, for a file, wait until everything logged so far is
     /// written to it (a checkpoint, the periodic flush of a run: what a hard kill would lose).
     pub fn flush(&mut self) -> Result<()> {

@@ -17,6 +17,8 @@
 //! 5. move          X^{n+1} = X^n + Δt AB2(U^n, U^{n−1}); stencils rebuilt; wall count
 //! 6. check         node speeds, volume drift, wall contact
 //! 7. release        corner protocol: remove capsules near the outlet, release the next one
+//! 8. regrid         fine window (numerics.window): boxes around X^{n+1}; when they change,
+//!                   held slots reset to the base flow, solvers rebuilt, u projected
 //! ```
 //!
 //! After the outputs of a step: a checkpoint when one is due ([`Simulation::checkpoint_every`],
@@ -492,7 +494,7 @@ impl Simulation {
         Some(Window::around(&bounds, margin, g.h, [g.origin[0], g.origin[1]], block))
     }
 
-    /// Stage 0: move the fine window to the capsules (when the case has one); then every
+    /// Stage 8: move the fine window to the capsules (when the case has one); then every
     /// node's kernel must lie inside it.
     fn regrid(&mut self) -> Result<()> {
         let t = Instant::now();
@@ -606,8 +608,7 @@ impl Simulation {
             *since = now;
             d
         };
-        self.regrid()?;
-        let mut t = clock.elapsed().as_secs_f64();
+        let mut t = 0.0;
         self.interpolate()?;
         self.profile.interpolation += lap(&mut t);
         self.forces()?;
@@ -637,7 +638,10 @@ impl Simulation {
         self.check_capsules()?;
         let r = self.release_and_remove();
         self.profile.checks += lap(&mut t);
-        r
+        r?;
+        // the window for X^{n+1} and the capsules now present: what a checkpoint after this
+        // step holds, and what a run continued from it rebuilds
+        self.regrid()
     }
 
     /// Scalars of every capsule (with the node-to-wall distance in cells).
@@ -889,6 +893,23 @@ impl Simulation {
                     outline: &self.outline_buf,
                 },
             )?;
+        }
+        if let Some(w) = self.fluid.window() {
+            let g = &self.fluid.geo;
+            let top = g.origin[2] + g.nz as f64 * g.h;
+            let bottom = if g.mirror_z { -top } else { g.origin[2] };
+            let boxes: Vec<[[f64; 3]; 2]> = w
+                .boxes
+                .iter()
+                .map(|b| {
+                    // clipped to the domain's bounding box
+                    let (lo, hi) = g.x_extent();
+                    let x = |i: i32| g.origin[0] + i.clamp(lo, hi) as f64 * g.h;
+                    let y = |j: i32| g.origin[1] + j.clamp(0, g.ny() as i32) as f64 * g.h;
+                    [[x(b.i0), y(b.j0), bottom], [x(b.i1), y(b.j1), top]]
+                })
+                .collect();
+            obs.window(step, t, &boxes)?;
         }
         let iv = self.case.output.mesh_interval;
         while self.next_mesh <= t * (1.0 + 1e-12) + 1e-12 {

@@ -50,6 +50,11 @@ pub trait Observer {
     fn mesh(&mut self, _step: u64, _t: f64, _frame: &MeshFrame<'_>) -> Result<()> {
         Ok(())
     }
+    /// The fine window's boxes (physical `[lo, hi]` corners, a), with every mesh output of a
+    /// windowed run.
+    fn window(&mut self, _step: u64, _t: f64, _boxes: &[[[f64; 3]; 2]]) -> Result<()> {
+        Ok(())
+    }
     /// The run's state after a whole step whose outputs have all been handed over
     /// (`--checkpoint-every`, the end of a run that checkpoints, an interrupt).
     fn checkpoint(&mut self, _state: &SimStateView<'_>) -> Result<()> {

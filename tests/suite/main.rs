@@ -18,3 +18,4 @@ mod mirror;
 mod recording;
 mod shear_box;
 mod stress;
+mod window;
