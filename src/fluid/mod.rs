@@ -449,6 +449,18 @@ impl Fluid {
         Ok(())
     }
 
+    /// Zero the body force where the steps read it: every slot, or with a window the solved
+    /// columns (the spreading stays inside them, [`crate::sim`]'s window check).
+    pub fn clear_force(&mut self) {
+        for a in 0..3 {
+            if self.window.is_none() {
+                self.force[a].par_iter_mut().with_min_len(4096).for_each(|v| *v = 0.0);
+            } else {
+                grid::for_each_unknown_column(self.mg[a + 1].layout(), &mut self.force[a], |_, _, o| o.fill(0.0));
+            }
+        }
+    }
+
     /// The base flow of a windowed run, if one is held.
     pub fn base(&self) -> Option<&FluidState> {
         self.base.as_deref()
@@ -620,12 +632,18 @@ impl Fluid {
         let (s1, s2) = (-ra * c.a1 / dt, -ra * c.a2 / dt);
         let (e1, e2) = (-ra * c.e1, -ra * c.e2);
         let first = self.dt_old.is_none();
+        // on the unknown columns only: the solves read nothing else of b
         for a in 0..3 {
             let drive = if a == 1 { self.drive } else { 0.0 };
             let (u, uo, n, no, f) = (&self.vel[a], &self.vel_old[a], &self.adv[a], &self.adv_old[a], &self.force[a]);
-            self.rhs[a].par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, b)| {
-                let hist = if first { s1 * u[i] + e1 * n[i] } else { s1 * u[i] + s2 * uo[i] + e1 * n[i] + e2 * no[i] };
-                *b = hist + f[i] + drive;
+            grid::for_each_unknown_column(self.mg[a + 1].layout(), &mut self.rhs[a], |c, _, out| {
+                let base = (c as usize + 1) * out.len();
+                for (k, b) in out.iter_mut().enumerate() {
+                    let i = base + k;
+                    let hist =
+                        if first { s1 * u[i] + e1 * n[i] } else { s1 * u[i] + s2 * uo[i] + e1 * n[i] + e2 * no[i] };
+                    *b = hist + f[i] + drive;
+                }
             });
         }
         ops::add_gradient(&mac(&self.mg), &self.p, -1.0, &mut self.rhs, false);
@@ -653,7 +671,18 @@ impl Fluid {
         let (e1, e2) = if self.dt_old.is_some() { (c.e1, c.e2) } else { (1.0, 0.0) };
         for a in 0..3 {
             let (u, uo) = (&self.vel[a], &self.vel_old[a]);
-            self.star[a].par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, s)| *s = e1 * u[i] + e2 * uo[i]);
+            if self.window.is_none() {
+                self.star[a].par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, s)| *s = e1 * u[i] + e2 * uo[i]);
+            } else {
+                // the held slots of star keep their (constant) values: the rotation of the three
+                // buffers gives them the same held value in each
+                grid::for_each_unknown_column(self.mg[a + 1].layout(), &mut self.star[a], |c, _, out| {
+                    let base = (c as usize + 1) * out.len();
+                    for (k, s) in out.iter_mut().enumerate() {
+                        *s = e1 * u[base + k] + e2 * uo[base + k];
+                    }
+                });
+            }
         }
         // the last projection removed ∇ψ^n from u*^n, and with it the wall slip that u*^n had
         // and u*^{n+1} will have again: adding it back starts each solve next to the previous

@@ -227,7 +227,8 @@ impl Mac<'_> {
     }
 }
 
-/// `div[p-slot] = div u` at every cell; returns max |div u|.
+/// `div[p-slot] = div u` at every solved cell (every cell, without a window; the slots of
+/// held cells are left alone); returns max |div u| over them.
 pub fn divergence(m: &Mac, vel: &[Vec<f64>; 3], div: &mut [f64]) -> f64 {
     let l = m.p;
     let nz = l.nzv;
@@ -239,6 +240,9 @@ pub fn divergence(m: &Mac, vel: &[Vec<f64>; 3], div: &mut [f64]) -> f64 {
         .enumerate()
         .with_min_len(PAR_MIN)
         .map(|(c, (o, col))| {
+            if col.status != Status::Unknown {
+                return 0.0;
+            }
             let (i, j) = (col.i, col.j);
             let (ul, uh) = (m.u.base_at(i, j), m.u.base_at(i + 1, j));
             let (vl, vh) = (m.v.base_at(i, j), m.v.base_at(i, j + 1));
@@ -292,7 +296,10 @@ pub fn add_gradient(m: &Mac, p: &[f64], s: f64, vel: &mut [Vec<f64>; 3], outlet:
         }
     });
     let lw = m.w;
-    w[lw.nzv..].par_chunks_mut(lw.nzv).enumerate().with_min_len(PAR_MIN).for_each(|(c, o)| {
+    w[lw.nzv..].par_chunks_mut(lw.nzv).zip(lw.columns.par_iter()).enumerate().with_min_len(PAR_MIN).for_each(|(c, (o, col))| {
+        if col.status != Status::Unknown {
+            return;
+        }
         let b = pl.base(c as u32);
         for k in 1..nz {
             o[k] += ih * (p[b + k] - p[b + k - 1]);

@@ -563,9 +563,7 @@ impl Simulation {
         if self.capsules.is_empty() {
             return Ok(());
         }
-        for a in self.fluid.force.iter_mut() {
-            a.iter_mut().for_each(|v| *v = 0.0);
-        }
+        self.fluid.clear_force();
         let force = &mut self.fluid.force;
         self.capsules.iter().try_for_each(|c| c.spread(force))
     }
