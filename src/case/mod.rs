@@ -978,7 +978,9 @@ impl Case {
         let viscous_cycles = crate::fluid::multigrid::runs_vcycles(1.5 * re_a / dt_cfl, h);
         let krylov_solves = usize::from(self.solver.krylov_pressure())
             + 3 * usize::from(self.solver.krylov_viscous() && viscous_cycles);
-        let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4 + 5 * krylov_solves) + coarse_factor_bytes;
+        // a window holds the base flow's velocity, advection history and pressure (7 arrays)
+        let base = if self.numerics.window.is_some() { 7 } else { 0 };
+        let memory_bytes = 8 * cells * (3 * 7 + 3 + 4 + 4 + 5 * krylov_solves + base) + coarse_factor_bytes;
         let _ = n;
         Ok(Resolved {
             n_across: geometry.nz,

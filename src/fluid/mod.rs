@@ -250,6 +250,9 @@ pub struct Fluid {
     base: Option<Box<FluidState>>,
     /// The cells solved for; `None`: every cell.
     window: Option<Window>,
+    /// With a window: the largest |face velocity| of each component over the held slots, and
+    /// the largest cell speed sum over the held cells (constant between regrids).
+    held_max: ([f64; 3], f64),
 }
 
 fn mac(mg: &[Multigrid; 4]) -> Mac<'_> {
@@ -306,6 +309,7 @@ impl Fluid {
             traffic: StageTraffic::default(),
             base: None,
             window: None,
+            held_max: ([0.0; 3], 0.0),
         };
         if let Some((profile, flux)) = inlet {
             f.set_inlet(profile, flux)?;
@@ -436,11 +440,22 @@ impl Fluid {
     /// Start from the steady state `base` of this fluid (the clock at 0) and keep it as the
     /// flow that holds the cells outside a window ([`Fluid::set_window`]).
     pub fn start_from_base(&mut self, base: FluidState) -> Result<()> {
-        let mut s = base.clone();
-        s.vel_old = s.vel.clone();
-        s.psi.iter_mut().for_each(|v| *v = 0.0);
-        s.force.iter_mut().for_each(|f| f.iter_mut().for_each(|v| *v = 0.0));
-        (s.dt_old, s.time, s.steps) = (None, 0.0, 0);
+        let base = slim(base);
+        let s = FluidState {
+            vel: base.vel.clone(),
+            vel_old: base.vel.clone(),
+            adv_old: base.adv_old.clone(),
+            force: self.force.clone().map(|mut f| {
+                f.fill(0.0);
+                f
+            }),
+            p: base.p.clone(),
+            psi: vec![0.0; self.psi.len()],
+            dt_old: None,
+            drive: base.drive,
+            time: 0.0,
+            steps: 0,
+        };
         self.restore(s)?;
         for a in 0..3 {
             self.star[a].copy_from_slice(&self.vel[a]);
@@ -461,7 +476,8 @@ impl Fluid {
         }
     }
 
-    /// The base flow of a windowed run, if one is held.
+    /// The base flow of a windowed run, if one is held (velocity, advection history and
+    /// pressure only).
     pub fn base(&self) -> Option<&FluidState> {
         self.base.as_deref()
     }
@@ -482,7 +498,7 @@ impl Fluid {
     /// Keep `base` as the base flow of a run continued from a checkpoint (the state is
     /// restored already).
     pub fn hold_base(&mut self, base: FluidState) {
-        self.base = Some(Box::new(base));
+        self.base = Some(Box::new(slim(base)));
     }
 
     /// The solvers of window `w` for a run continued from a checkpoint: the restored state is
@@ -527,9 +543,15 @@ impl Fluid {
             }
         }
         if !reset {
+            // the provisional field's held slots carry the held values, as in the rotating
+            // buffers of the run that wrote the checkpoint (the windowed steps never write them)
+            for a in 0..3 {
+                self.star[a].copy_from_slice(&self.vel[a]);
+            }
             self.mg = mg;
             self.window = Some(w);
             self.base = Some(base);
+            self.held_max = self.held_maxima();
             return Ok(None);
         }
         // slots that leave the solved region take the base flow's values
@@ -553,6 +575,7 @@ impl Fluid {
         self.mg = mg;
         self.window = Some(w);
         self.base = Some(base);
+        self.held_max = self.held_maxima();
         // project: the reset moved the window's edge faces to the base flow
         for a in 0..3 {
             self.star[a].copy_from_slice(&self.vel[a]);
@@ -672,7 +695,11 @@ impl Fluid {
         for a in 0..3 {
             let (u, uo) = (&self.vel[a], &self.vel_old[a]);
             if self.window.is_none() {
-                self.star[a].par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, s)| *s = e1 * u[i] + e2 * uo[i]);
+                self.star[a]
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(4096)
+                    .for_each(|(i, s)| *s = e1 * u[i] + e2 * uo[i]);
             } else {
                 // the held slots of star keep their (constant) values: the rotation of the three
                 // buffers gives them the same held value in each
@@ -758,8 +785,31 @@ impl Fluid {
         self.steps += 1;
     }
 
+    /// [`Fluid::max_components`] and [`Fluid::max_cell_speed_sum`] over the held slots only.
+    fn held_maxima(&self) -> ([f64; 3], f64) {
+        let held = |st: Status| st == Status::Fixed;
+        ([0, 1, 2].map(|a| self.column_max(a, held)), self.cell_speed_max(held))
+    }
+
+    /// Largest |value| of velocity component `a` over the columns whose status passes `keep`.
+    fn column_max(&self, a: usize, keep: impl Fn(Status) -> bool + Sync) -> f64 {
+        let l = self.mg[a + 1].layout();
+        let v = &self.vel[a];
+        l.columns
+            .par_iter()
+            .enumerate()
+            .with_min_len(64)
+            .filter(|(_, col)| keep(col.status))
+            .map(|(c, _)| v[l.base(c as u32)..l.base(c as u32) + l.nzv].iter().fold(0.0, |m, x| nan_max(m, x.abs())))
+            .reduce(|| 0.0, nan_max)
+    }
+
     /// Largest |face velocity| of each component.
     pub fn max_components(&self) -> [f64; 3] {
+        if self.window.is_some() {
+            // the held slots do not change between regrids
+            return [0, 1, 2].map(|a| nan_max(self.held_max.0[a], self.column_max(a, |s| s != Status::Fixed)));
+        }
         let mut m = [0.0; 3];
         for (a, mm) in m.iter_mut().enumerate() {
             *mm = self.vel[a].par_iter().with_min_len(4096).map(|v| v.abs()).reduce(|| 0.0, nan_max);
@@ -770,6 +820,14 @@ impl Fluid {
     /// Largest `|u| + |v| + |w|` over the cells, each component taken as the larger magnitude
     /// of the cell's two faces (the advective CFL speed; NaN propagates).
     pub fn max_cell_speed_sum(&self) -> f64 {
+        if self.window.is_some() {
+            return nan_max(self.held_max.1, self.cell_speed_max(|s| s != Status::Fixed));
+        }
+        self.cell_speed_max(|_| true)
+    }
+
+    /// [`Fluid::max_cell_speed_sum`] over the cells whose status passes `keep`.
+    fn cell_speed_max(&self, keep: impl Fn(Status) -> bool + Sync) -> f64 {
         let (lp, lu, lv, lw) = (self.mg[0].layout(), self.mg[1].layout(), self.mg[2].layout(), self.mg[3].layout());
         let (u, v, w) = (&self.vel[0], &self.vel[1], &self.vel[2]);
         let nz = lp.nzv;
@@ -778,6 +836,9 @@ impl Fluid {
             .enumerate()
             .with_min_len(64)
             .map(|(c, col)| {
+                if !keep(col.status) {
+                    return 0.0;
+                }
                 let (ul, uh) = (lu.base_at(col.i, col.j), lu.base_at(col.i + 1, col.j));
                 let (vl, vh) = (lv.base_at(col.i, col.j), lv.base_at(col.i, col.j + 1));
                 let wb = lw.base(c as u32);
@@ -808,6 +869,15 @@ impl Fluid {
         }
         m / dt
     }
+}
+
+/// What a window reads of the base flow (velocity, advection history, pressure); the rest is
+/// dropped to save memory.
+fn slim(mut b: FluidState) -> FluidState {
+    b.vel_old = Default::default();
+    b.force = Default::default();
+    b.psi = Vec::new();
+    b
 }
 
 /// Maximum that propagates NaN (so that a blown-up field cannot hide behind `f64::max`).

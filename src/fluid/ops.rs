@@ -296,15 +296,17 @@ pub fn add_gradient(m: &Mac, p: &[f64], s: f64, vel: &mut [Vec<f64>; 3], outlet:
         }
     });
     let lw = m.w;
-    w[lw.nzv..].par_chunks_mut(lw.nzv).zip(lw.columns.par_iter()).enumerate().with_min_len(PAR_MIN).for_each(|(c, (o, col))| {
-        if col.status != Status::Unknown {
-            return;
-        }
-        let b = pl.base(c as u32);
-        for k in 1..nz {
-            o[k] += ih * (p[b + k] - p[b + k - 1]);
-        }
-    });
+    w[lw.nzv..].par_chunks_mut(lw.nzv).zip(lw.columns.par_iter()).enumerate().with_min_len(PAR_MIN).for_each(
+        |(c, (o, col))| {
+            if col.status != Status::Unknown {
+                return;
+            }
+            let b = pl.base(c as u32);
+            for k in 1..nz {
+                o[k] += ih * (p[b + k] - p[b + k - 1]);
+            }
+        },
+    );
 }
 
 #[cfg(test)]

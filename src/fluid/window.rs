@@ -93,8 +93,9 @@ mod tests {
     fn boxes_are_whole_blocks_around_the_grown_bounds() {
         let w = Window::around(&[([0.1, -3.0], [1.9, -1.2])], 1.0, 0.25, [0.0, -10.0], 4);
         let b = w.boxes[0];
-        // x: (0.1 − 1)/0.25 = −3.6 → −4; (1.9 + 1)/0.25 = 11.6 → 12; y: 24 → 24, 35.2 → 36
-        assert_eq!(b, WindowBox { i0: -4, i1: 12, j0: 24, j1: 36 });
+        // x: (0.1 − 1)/0.25 = −3.6 → −4; (1.9 + 1)/0.25 = 11.6 → 12; y: (−3 − 1 + 10)/0.25 = 24
+        // → 24, (−1.2 + 1 + 10)/0.25 = 39.2 → 40
+        assert_eq!(b, WindowBox { i0: -4, i1: 12, j0: 24, j1: 40 });
         assert!(w.active(-4, 24) && w.active(11, 35) && !w.active(12, 30) && !w.active(0, 23));
         assert_eq!(w.depth(0.0, 30.0), Some(4.0));
         assert_eq!(w.depth(20.0, 30.0), None);

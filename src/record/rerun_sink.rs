@@ -813,8 +813,7 @@ impl RerunSink {
         let centre = |b: &[[f64; 3]; 2]| [0, 1, 2].map(|d| (0.5 * (b[1][d] + b[0][d])) as f32);
         let arch = rerun::Boxes3D::from_centers_and_half_sizes(boxes.iter().map(centre), boxes.iter().map(half))
             .with_colors([rerun::Color::from_unmultiplied_rgba(255, 200, 60, 40)])
-            .with_fill_mode(rerun::FillMode::Solid)
-            .with_labels(boxes.iter().enumerate().map(|(k, _)| format!("fine window {k}")));
+            .with_fill_mode(rerun::FillMode::Solid);
         self.rec.log(entities::WINDOW, &arch).map_err(rr)
     }
 

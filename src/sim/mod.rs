@@ -900,11 +900,14 @@ impl Simulation {
                 .boxes
                 .iter()
                 .map(|b| {
-                    // clipped to the domain's bounding box
-                    let (lo, hi) = g.x_extent();
-                    let x = |i: i32| g.origin[0] + i.clamp(lo, hi) as f64 * g.h;
-                    let y = |j: i32| g.origin[1] + j.clamp(0, g.ny() as i32) as f64 * g.h;
-                    [[x(b.i0), y(b.j0), bottom], [x(b.i1), y(b.j1), top]]
+                    // clipped to the bounding box of the fluid rows it spans
+                    let (j0, j1) = (b.j0.clamp(0, g.ny() as i32), b.j1.clamp(0, g.ny() as i32));
+                    let rows = &g.rows[j0 as usize..j1 as usize];
+                    let lo = rows.iter().map(|r| r.x0).min().unwrap_or(0).max(b.i0);
+                    let hi = rows.iter().map(|r| r.x1).max().unwrap_or(0).min(b.i1);
+                    let x = |i: i32| g.origin[0] + i as f64 * g.h;
+                    let y = |j: i32| g.origin[1] + j as f64 * g.h;
+                    [[x(lo), y(j0), bottom], [x(hi.max(lo)), y(j1), top]]
                 })
                 .collect();
             obs.window(step, t, &boxes)?;

@@ -43,7 +43,10 @@ const BASE_TOL: &str = "[numerics.window]\nmargin = 3.0\nbase_tol = 1e-4";
 
 /// Largest relative difference of the reduced area, and largest centroid distance (a), between
 /// two runs' capsule records at the same steps.
-fn differences(a: &[(u64, f64, Vec<capsule_view::diagnostics::CapsuleScalars>)], b: &[(u64, f64, Vec<capsule_view::diagnostics::CapsuleScalars>)]) -> (f64, f64, usize) {
+fn differences(
+    a: &[(u64, f64, Vec<capsule_view::diagnostics::CapsuleScalars>)],
+    b: &[(u64, f64, Vec<capsule_view::diagnostics::CapsuleScalars>)],
+) -> (f64, f64, usize) {
     let (mut da, mut dx, mut n) = (0.0f64, 0.0f64, 0);
     for (ra, rb) in a.iter().zip(b.iter()) {
         assert_eq!(ra.0, rb.0, "the runs took the same steps");
@@ -125,7 +128,7 @@ fn window_without_capsules_holds_the_base_flow_and_stays_divergence_free() {
     let mut worst_dev = 0.0f64;
     for k in 0..12 {
         // a box that walks down the primary arm and back, 8-cell blocks
-        let j0 = 8 * ((k * 5) % 8) as i32;
+        let j0 = 8 * ((k * 5) % 8);
         let w = Window { boxes: vec![WindowBox { i0: -8, i1: 64, j0, j1: (j0 + 24).min(ny) }] };
         let st = f.set_window(w).unwrap().expect("a new window");
         assert!(st.residual <= st.target, "the regrid's projection converged");
@@ -138,7 +141,11 @@ fn window_without_capsules_holds_the_base_flow_and_stays_divergence_free() {
         let mut div = vec![0.0; f.p.len()];
         capsule_view::fluid::ops::divergence(&m, &f.vel, &mut div);
         let lp = f.layout(capsule_view::fluid::grid::Var::P);
-        let d = lp.unknown.iter().flat_map(|&c| div[lp.base(c)..lp.base(c) + lp.nzv].iter()).fold(0.0f64, |m, v| m.max(v.abs()));
+        let d = lp
+            .unknown
+            .iter()
+            .flat_map(|&c| div[lp.base(c)..lp.base(c) + lp.nzv].iter())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
         worst_div = worst_div.max(d * h);
         for _ in 0..5 {
             f.step(dt);
@@ -159,18 +166,17 @@ fn a_margin_too_small_stops_with_a_diagnosis_and_bad_settings_are_refused() {
     // the boxes round out to whole blocks (0.5 a here): as the capsules travel, their extreme
     // nodes come within 3 cells of an edge
     let case = common::case(&pair_text("[numerics.window]\nmargin = 0.01\nbase_tol = 1e-4"));
-    let e = Simulation::from_case(&case)
-        .and_then(|mut s| s.run(&mut common::memory_recorders(), &mut |_| {}))
-        .err()
-        .expect("a window that cuts the kernel");
+    let Err(e) = Simulation::from_case(&case).and_then(|mut s| s.run(&mut common::memory_recorders(), &mut |_| {}))
+    else {
+        panic!("a window that cuts the kernel runs to its end");
+    };
     let msg = e.to_string();
     assert!(msg.contains("fine window's edge") && msg.contains("numerics.window.margin"), "{msg}");
 
     let bad = pair_text(BASE_TOL).replace("initial = \"steady\"", "initial = \"developed\"");
-    let e = capsule_view::case::Case::parse(&bad, "test").err().expect("refused");
+    let e = capsule_view::case::Case::parse(&bad, "test").expect_err("refused");
     assert!(e.to_string().contains("numerics.initial"), "{e}");
     let bad = pair_text("[numerics.window]\nmargin = -1.0");
-    let e = capsule_view::case::Case::parse(&bad, "test").err().expect("refused");
+    let e = capsule_view::case::Case::parse(&bad, "test").expect_err("refused");
     assert!(e.to_string().contains("numerics.window.margin"), "{e}");
 }
-
