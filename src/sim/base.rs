@@ -8,7 +8,7 @@
 //! and the fluid's numerics and solvers; every other setting takes its default, so that all
 //! cases of one Re and grid share one base flow (and one cached file, in the CLI).
 
-use super::observe::{Observer, Wants};
+use super::prerelax::Discard;
 use super::{Progress, Simulation, StopReason};
 use crate::case::{Case, Initial, Numerics, Output};
 use crate::error::{Error, Result};
@@ -40,17 +40,6 @@ pub fn base_case(case: &Case) -> Case {
     d.stop.t_end = BASE_T_MAX;
     d.stop.steady_tol = Some(tol);
     d
-}
-
-struct Discard;
-
-impl Observer for Discard {
-    fn wants(&self) -> Wants {
-        Wants::default()
-    }
-    fn scalars(&mut self, _: u64, _: f64, _: &crate::diagnostics::FluidScalars) -> Result<()> {
-        Ok(())
-    }
 }
 
 /// Run [`base_case`] to its steady state; `progress` sees its steps.

@@ -50,7 +50,8 @@ pub fn duct_case(case: &Case) -> Result<Case> {
 }
 
 /// An observer that keeps nothing (the duct run's outputs are not part of the recording).
-struct Discard;
+/// An observer that keeps nothing (the runs behind a run: pre-relaxation, the base flow).
+pub(super) struct Discard;
 
 impl Observer for Discard {
     fn wants(&self) -> Wants {
