@@ -799,9 +799,23 @@ pub const BASE_CACHE: &str = "recordings/base";
 /// The base flow of a case that starts from it (`numerics.initial = "steady"`), read from
 /// [`BASE_CACHE`] when a file there holds it for this case's [`base::base_case`], else computed
 /// and written there; `None` for other cases.
+/// With `numerics.window.base_cells_per_diameter`, the coarse grid's base flow is the cached
+/// one, interpolated to the case's grid on every start (one projection).
 fn cached_base_flow(case: &Case, progress: &mut dyn FnMut(&Progress)) -> Result<Option<FluidState>> {
     if case.numerics.initial != Initial::Steady {
         return Ok(None);
+    }
+    if let Some(c) = base::coarse_case(case) {
+        let Some(coarse) = cached_base_flow(&c, progress)? else { return Ok(None) };
+        let t = std::time::Instant::now();
+        let fine = base::prolonged(case, &c, coarse)?;
+        eprintln!(
+            "  base flow interpolated from {} to {} cells per diameter ({:.1} s)",
+            c.numerics.cells_per_diameter,
+            case.numerics.cells_per_diameter,
+            t.elapsed().as_secs_f64()
+        );
+        return Ok(Some(fine));
     }
     let d = base::base_case(case);
     let path = Path::new(BASE_CACHE).join(base::cache_name(case));

@@ -40,6 +40,12 @@ impl Case {
                 block as f64 * geo.h,
                 w.base_tol
             ));
+            if let Some(m) = w.base_cells_per_diameter {
+                lines.push(format!(
+                    "  base flow grid        {m} cells per diameter, interpolated to {} (the held cells carry that grid's error)",
+                    c.numerics.cells_per_diameter
+                ));
+            }
             if let Some(p) = start {
                 let win = crate::fluid::window::Window::around(
                     &[([p[0] - 1.0, p[1] - 1.0], [p[0] + 1.0, p[1] + 1.0])],

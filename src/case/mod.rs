@@ -188,11 +188,16 @@ pub struct Window {
     pub margin: f64,
     /// The base flow is steady when max|∂u/∂t| < base_tol (U0²/a).
     pub base_tol: f64,
+    /// Compute the base flow on this coarser grid (cells per diameter; the case's divided by
+    /// 2 or 3) and interpolate it to the case's grid ([`crate::fluid::Fluid::prolong_from`]):
+    /// the held cells then carry the coarse grid's discretisation error, and a fine base flow
+    /// that would take hours is not needed. `None`: the case's own grid.
+    pub base_cells_per_diameter: Option<u32>,
 }
 
 impl Default for Window {
     fn default() -> Self {
-        Window { margin: 5.0, base_tol: 1e-5 }
+        Window { margin: 5.0, base_tol: 1e-5, base_cells_per_diameter: None }
     }
 }
 
@@ -802,6 +807,16 @@ impl Case {
         if let Some(w) = &n.window {
             range("numerics.window.margin", w.margin, 0.0, false, 1000.0, "0 < margin ≤ 1000 (a)")?;
             range("numerics.window.base_tol", w.base_tol, 1e-12, true, 1e-2, "1e-12 ≤ base_tol ≤ 1e-2 (U0²/a)")?;
+            if let Some(m) = w.base_cells_per_diameter {
+                let n = n.cells_per_diameter;
+                if m == 0 || !(n == 2 * m || n == 3 * m) {
+                    return Err(Error::case(
+                        "numerics.window.base_cells_per_diameter",
+                        m,
+                        format!("numerics.cells_per_diameter / 2 = {} or / 3 = {} (exactly)", n as f64 / 2.0, n as f64 / 3.0),
+                    ));
+                }
+            }
             if g.kind != GeometryKind::Corner {
                 return Err(Error::case(
                     "numerics.window",

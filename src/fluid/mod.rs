@@ -437,6 +437,74 @@ impl Fluid {
         self.dt_old = None;
     }
 
+    /// Set this fluid to the flow `c` of the same domain on a grid coarser by a ratio r of 2 or
+    /// 3 (`c.geo` is `self.geo` coarsened by r). Each velocity component and the pressure are
+    /// interpolated linearly in each direction, with the boundary images of the grid tables
+    /// (the multigrid's prolongation, [`multigrid::prolong_add`]): no-slip walls stay walls, the
+    /// mirror plane a mirror. The imposed slots (walls, inflow) keep this grid's values, the
+    /// normal velocity on the outflow plane is copied from the face upstream, and the field is
+    /// projected onto this grid's divergence-free fields. Interpolation is second order where
+    /// the flow is smooth, so the result differs from this grid's own solution by the coarse
+    /// grid's O(H²) discretisation error. The advection history is this grid's advection term of
+    /// the result, and the clock is `c`'s.
+    pub fn prolong_from(&mut self, c: &Fluid) -> Result<()> {
+        let r = (c.geo.h / self.geo.h).round() as usize;
+        let same = (r == 2 || r == 3)
+            && self.geo.coarsen_by(r).is_some_and(|g| {
+                g.rows == c.geo.rows
+                    && g.nz == c.geo.nz
+                    && (g.h - c.geo.h).abs() <= 1e-9 * g.h
+                    && (0..3).all(|d| (g.origin[d] - c.geo.origin[d]).abs() <= 1e-9 * g.h)
+                    && g.mirror_z == c.geo.mirror_z
+                    && g.inlet == c.geo.inlet
+                    && g.periodic_y == c.geo.periodic_y
+            });
+        if !same {
+            return Err(Error::Geometry(format!(
+                "a flow on spacing {} cannot be interpolated to spacing {}: the grids must be the same domain, one coarser by 2 or 3",
+                c.geo.h, self.geo.h
+            )));
+        }
+        let ri = r as i32;
+        for a in 0..3 {
+            let (cl, fl) = (c.mg[a + 1].layout(), self.mg[a + 1].layout());
+            let s = &mut self.star[a];
+            for (ci, col) in fl.columns.iter().enumerate() {
+                if col.status != Status::Fixed {
+                    let b = fl.base(ci as u32);
+                    s[b..b + fl.nzv].fill(0.0);
+                }
+            }
+            multigrid::prolong_add(cl, &c.vel[a], fl, s, ri);
+            for (ci, col) in fl.columns.iter().enumerate() {
+                if col.status == Status::Outlet && col.nb[XM] != grid::NONE {
+                    let (b, bu) = (fl.base(ci as u32), fl.base(col.nb[XM]));
+                    s.copy_within(bu..bu + fl.nzv, b);
+                }
+            }
+        }
+        self.psi.iter_mut().for_each(|v| *v = 0.0);
+        self.project(0.0);
+        self.hold_flow_rate(0.0);
+        for a in 0..3 {
+            self.vel[a].copy_from_slice(&self.star[a]);
+            self.vel_old[a].copy_from_slice(&self.star[a]);
+            self.force[a].iter_mut().for_each(|v| *v = 0.0);
+        }
+        self.p.iter_mut().for_each(|v| *v = 0.0);
+        multigrid::prolong_add(c.mg[0].layout(), &c.p, self.mg[0].layout(), &mut self.p, ri);
+        self.psi.iter_mut().for_each(|v| *v = 0.0);
+        self.advect();
+        for a in 0..3 {
+            self.adv_old[a].copy_from_slice(&self.adv[a]);
+        }
+        self.dt_old = None;
+        self.drive = c.drive;
+        self.time = c.time;
+        self.steps = c.steps;
+        Ok(())
+    }
+
     /// Start from the steady state `base` of this fluid (the clock at 0) and keep it as the
     /// flow that holds the cells outside a window ([`Fluid::set_window`]).
     pub fn start_from_base(&mut self, base: FluidState) -> Result<()> {

@@ -1166,7 +1166,7 @@ fn prolong_1d(f: i32, node: bool, r: i32) -> (i32, i32, f64, f64) {
 }
 
 /// Fine x += interpolated coarse correction, on the fine unknown slots.
-fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64], ratio: i32) {
+pub(super) fn prolong_add(cl: &Layout, cx: &[f64], fl: &Layout, fx: &mut [f64], ratio: i32) {
     let nd = fl.var.node_dir();
     let nzv_f = fl.nzv;
     let nz_c = cl.nzv as i32;

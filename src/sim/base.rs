@@ -7,6 +7,10 @@
 //! what shapes the flow is kept ([`base_case`]): the geometry, the Reynolds number, the grid
 //! and the fluid's numerics and solvers; every other setting takes its default, so that all
 //! cases of one Re and grid share one base flow (and one cached file, in the CLI).
+//!
+//! `numerics.window.base_cells_per_diameter` computes it on a grid coarser by 2 or 3 instead,
+//! and interpolates it to the case's grid: a 64-cell window over a 32-cell base flow. The
+//! held cells then carry the coarse grid's error (docs/adaptive.md measures what that costs).
 
 use super::prerelax::Discard;
 use super::{Progress, Simulation, StopReason};
@@ -42,9 +46,36 @@ pub fn base_case(case: &Case) -> Case {
     d
 }
 
-/// Run [`base_case`] to its steady state; `progress` sees its steps.
+/// Run [`base_case`] to its steady state; `progress` sees its steps. With
+/// `numerics.window.base_cells_per_diameter`, the steady state of [`coarse_case`], interpolated
+/// to the case's grid ([`prolonged`]).
 pub fn base_flow(case: &Case, progress: &mut dyn FnMut(&Progress)) -> Result<FluidState> {
-    Ok(base_run(case, progress)?.fluid.state())
+    match coarse_case(case) {
+        Some(c) => prolonged(case, &c, base_run(&c, progress)?.fluid.state()),
+        None => Ok(base_run(case, progress)?.fluid.state()),
+    }
+}
+
+/// The case on the coarser grid whose base flow serves `case`
+/// (`numerics.window.base_cells_per_diameter`), if it names one.
+pub fn coarse_case(case: &Case) -> Option<Case> {
+    let m = case.numerics.window.as_ref()?.base_cells_per_diameter?;
+    let mut c = case.clone();
+    c.numerics.cells_per_diameter = m;
+    if let Some(w) = c.numerics.window.as_mut() {
+        w.base_cells_per_diameter = None;
+    }
+    Some(c)
+}
+
+/// The base flow `coarse` of `coarse_case` (the same case on a grid coarser by 2 or 3),
+/// interpolated to the grid of `case` and projected there ([`crate::fluid::Fluid::prolong_from`]).
+pub fn prolonged(case: &Case, coarse_case: &Case, coarse: FluidState) -> Result<FluidState> {
+    let mut c = super::new_fluid(&base_case(coarse_case))?;
+    c.restore(coarse)?;
+    let mut f = super::new_fluid(&base_case(case))?;
+    f.prolong_from(&c)?;
+    Ok(f.state())
 }
 
 /// [`base_flow`], as the finished simulation of [`base_case`] (what a cache file keeps).

@@ -180,3 +180,137 @@ fn a_margin_too_small_stops_with_a_diagnosis_and_bad_settings_are_refused() {
     let e = capsule_view::case::Case::parse(&bad, "test").expect_err("refused");
     assert!(e.to_string().contains("numerics.window.margin"), "{e}");
 }
+
+#[test]
+fn a_base_flow_interpolated_from_a_coarser_grid_converges_to_the_fine_one() {
+    // Re 0.01 (a base flow in a few dozen steps): the steady empty corner at 8, 16 and 32 cells
+    // per diameter, the coarser two interpolated to the next grid and projected there
+    let text = |n: u32| {
+        pair_text("[numerics.window]\nmargin = 3.0\nbase_tol = 1e-6")
+            .replace("re = 50.0", "re = 0.01")
+            .replace("cells_per_diameter = 16", &format!("cells_per_diameter = {n}"))
+            .split("[capsule]")
+            .next()
+            .unwrap_or_default()
+            .to_string()
+    };
+    let case = |n: u32| common::case(&text(n));
+    let flows: Vec<_> = [8, 16, 32].iter().map(|&n| base::base_flow(&case(n), &mut |_| {}).unwrap()).collect();
+    let mut errors = Vec::new();
+    for (k, n) in [16u32, 32].into_iter().enumerate() {
+        let mut fine = case(n);
+        fine.numerics.window.as_mut().unwrap().base_cells_per_diameter = Some(n / 2);
+        fine.validate().unwrap();
+        let coarse = base::coarse_case(&fine).expect("a coarse case");
+        assert_eq!(coarse.numerics.cells_per_diameter, n / 2);
+        let p = base::prolonged(&fine, &coarse, flows[k].clone()).unwrap();
+        let exact = &flows[k + 1];
+        // divergence-free on the fine grid, as a base flow must be
+        let mut sim = Simulation::from_case_with_base(&fine, Some(p.clone()), &mut |_| {}).unwrap();
+        let f = &mut sim.fluid;
+        let h = f.geo.h;
+        let m = capsule_view::fluid::ops::Mac {
+            p: f.layout(capsule_view::fluid::grid::Var::P),
+            u: f.layout(capsule_view::fluid::grid::Var::U),
+            v: f.layout(capsule_view::fluid::grid::Var::V),
+            w: f.layout(capsule_view::fluid::grid::Var::W),
+        };
+        let mut div = vec![0.0; f.p.len()];
+        capsule_view::fluid::ops::divergence(&m, &p.vel, &mut div);
+        let lp = f.layout(capsule_view::fluid::grid::Var::P);
+        let d = lp
+            .unknown
+            .iter()
+            .flat_map(|&c| div[lp.base(c)..lp.base(c) + lp.nzv].iter())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(d * h <= fine.numerics.div_tol * 1.0001, "interpolated base flow: max |div u| h = {:.2e}", d * h);
+        // root-mean-square and largest difference from the fine grid's own steady flow, over
+        // all slots and over those more than 1 a from the re-entrant corner's edge (where the
+        // flow is singular: u ~ r^0.54, so no grid converges there at second order)
+        let geo = &f.geo;
+        let arm = geo.rows[0].x1;
+        let jc = geo.rows.iter().position(|r| r.x1 > arm).expect("a corner");
+        let edge = [geo.origin[0] + arm as f64 * h, geo.origin[1] + jc as f64 * h];
+        let vars = [capsule_view::fluid::grid::Var::U, capsule_view::fluid::grid::Var::V, capsule_view::fluid::grid::Var::W];
+        let (mut sq, mut cnt, mut worst) = (0.0f64, 0usize, 0.0f64);
+        let (mut sq_far, mut cnt_far, mut worst_far) = (0.0f64, 0usize, 0.0f64);
+        for a in 0..3 {
+            let l = f.layout(vars[a]);
+            for (c, _) in l.columns.iter().enumerate() {
+                for k in 0..l.nzv {
+                    let idx = l.base(c as u32) + k;
+                    let e = (p.vel[a][idx] - exact.vel[a][idx]).abs();
+                    let x = capsule_view::fluid::slot_position(geo, l, c as u32, k);
+                    sq += e * e;
+                    cnt += 1;
+                    worst = worst.max(e);
+                    if (x[0] - edge[0]).hypot(x[1] - edge[1]) > 1.0 {
+                        sq_far += e * e;
+                        cnt_far += 1;
+                        worst_far = worst_far.max(e);
+                    }
+                }
+            }
+        }
+        let far = (sq_far / cnt_far as f64).sqrt();
+        let rms = (sq / cnt as f64).sqrt();
+        println!(
+            "base flow {} → {n} cells per diameter: rms |u − u_{n}| = {rms:.3e} U0, max {worst:.3e} U0; more than 1 a from the corner's edge rms {far:.3e}, max {worst_far:.3e}; max |div u| h = {:.1e}",
+            n / 2,
+            d * h
+        );
+        errors.push((rms, far, worst_far));
+    }
+    // the re-entrant corner's singularity sets the order: the L2 error of a grid solution
+    // falls as H^(2λ) ≈ H^1.09 there (λ = 0.5445, the 270° corner), and it pollutes the rest
+    let order = (errors[0].0 / errors[1].0).log2();
+    let order_far = (errors[0].1 / errors[1].1).log2();
+    println!("observed order of the interpolated base flow (rms): {order:.2}; more than 1 a from the edge {order_far:.2}");
+    assert!(order > 1.09, "the interpolated base flow converges at order {order:.2} (rms errors {errors:?})");
+    assert!(order_far > 1.3, "away from the corner's edge at order {order_far:.2} (rms errors {errors:?})");
+    assert!(errors[1].2 < 0.02, "16 → 32 away from the corner's edge: max error {:.3e} U0", errors[1].2);
+}
+
+#[test]
+fn interpolation_to_a_finer_grid_is_second_order_on_a_smooth_flow() {
+    // the developed flow of the square duct (the series, smooth, zero on the walls) sampled on
+    // a coarse grid and interpolated to a grid finer by 2 ([`Fluid::prolong_from`]): the
+    // difference from the series on the fine faces falls as H²
+    use capsule_view::fluid::{grid::Var, slot_position, Fluid, FluidConfig};
+    use capsule_view::scene::{duct_geometry, profile::DuctProfile, W};
+    let p = DuctProfile::new(W);
+    let sampled = |n: usize| {
+        let mut f = Fluid::new(duct_geometry(n, 2.0), FluidConfig::with_tolerances(1.0, 1e-10, 1e-10), None).unwrap();
+        let l = f.layout(Var::V).clone();
+        for c in 0..l.columns.len() {
+            for k in 0..l.nzv {
+                let x = slot_position(&f.geo, &l, c as u32, k);
+                f.vel[1][l.base(c as u32) + k] = p.velocity(x[0], x[2]);
+            }
+        }
+        f
+    };
+    let mut errors = Vec::new();
+    for n in [6usize, 12, 24] {
+        let c = sampled(n);
+        let mut f = sampled(2 * n);
+        f.vel[1].iter_mut().for_each(|v| *v = 0.0);
+        f.prolong_from(&c).unwrap();
+        let l = f.layout(Var::V);
+        let mut worst = 0.0f64;
+        for c in 0..l.columns.len() {
+            for k in 0..l.nzv {
+                let x = slot_position(&f.geo, l, c as u32, k);
+                worst = worst.max((f.vel[1][l.base(c as u32) + k] - p.velocity(x[0], x[2])).abs());
+            }
+        }
+        let across = f.vel[0].iter().chain(f.vel[2].iter()).fold(0.0f64, |m, v| m.max(v.abs()));
+        println!("duct profile {n} → {} across: max error {worst:.3e} U0, max |u|, |w| = {across:.1e}", 2 * n);
+        assert!(across < 1e-8, "the interpolated flow crosses the duct: {across:.1e}");
+        errors.push(worst);
+    }
+    for e in errors.windows(2) {
+        let order = (e[0] / e[1]).log2();
+        assert!(order > 1.8, "interpolation converges at order {order:.2} ({errors:?})");
+    }
+}
