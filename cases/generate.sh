@@ -38,6 +38,17 @@ write() { # name description re ca count spacing dc t_end [cpd] [prerelax] [leve
     echo "[numerics]"
     echo "cells_per_diameter = $cpd"
     echo "volume_correction = true   # the study's per-step volume correction: uncorrected drift ≥ 0.5 % per passage (docs/stability.md §6)"
+    if [ -z "$prerelax" ]; then
+      # the fine window (docs/adaptive.md): every passage metric within 0.001 % of the uniform
+      # grid at 32/L4 (a single at Re 50 and 0.01, a pair), 3× less wall time
+      echo "initial = \"steady\"          # start from the steady flow without capsules (computed once per Re and grid, cached in recordings/base/)"
+      echo
+      echo "[numerics.window]            # solve within 5 a of the capsules, hold the rest at that steady flow"
+      echo "margin = 5.0"
+      if [ "$cpd" -gt "$CPD" ]; then
+        echo "base_cells_per_diameter = $CPD   # the steady flow on the study's grid, interpolated: a $cpd-cell window over a $CPD-cell duct"
+      fi
+    fi
     echo
     echo "[output]"
     echo "scalars_every = 5"

@@ -27,4 +27,15 @@ for ca in 0.25 0.35; do
     cases+=("cases/corner_train_ca${ca}_re50_d${d0}.toml")
   done
 done
+# the case files as they were when this rerun started (commit 33d0bf8: uniform grid, the
+# developed start), so that one set of numerics stands behind all 27 even though the study's
+# cases now use the fine window
+FROZEN=recordings/study40/cases
+mkdir -p "$FROZEN"
+frozen=()
+for c in "${cases[@]}"; do
+  git show "33d0bf8:$c" > "$FROZEN/$(basename "$c")"
+  frozen+=("$FROZEN/$(basename "$c")")
+done
+cases=("${frozen[@]}")
 exec "$BIN" sweep "${cases[@]}" --mirror-z --checkpoint-every 2 --out recordings/study40 --results docs/results/study40 "$@"

@@ -813,7 +813,11 @@ impl Case {
                     return Err(Error::case(
                         "numerics.window.base_cells_per_diameter",
                         m,
-                        format!("numerics.cells_per_diameter / 2 = {} or / 3 = {} (exactly)", n as f64 / 2.0, n as f64 / 3.0),
+                        format!(
+                            "numerics.cells_per_diameter / 2 = {} or / 3 = {} (exactly)",
+                            n as f64 / 2.0,
+                            n as f64 / 3.0
+                        ),
                     ));
                 }
             }

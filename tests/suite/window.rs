@@ -231,11 +231,12 @@ fn a_base_flow_interpolated_from_a_coarser_grid_converges_to_the_fine_one() {
         let arm = geo.rows[0].x1;
         let jc = geo.rows.iter().position(|r| r.x1 > arm).expect("a corner");
         let edge = [geo.origin[0] + arm as f64 * h, geo.origin[1] + jc as f64 * h];
-        let vars = [capsule_view::fluid::grid::Var::U, capsule_view::fluid::grid::Var::V, capsule_view::fluid::grid::Var::W];
+        let vars =
+            [capsule_view::fluid::grid::Var::U, capsule_view::fluid::grid::Var::V, capsule_view::fluid::grid::Var::W];
         let (mut sq, mut cnt, mut worst) = (0.0f64, 0usize, 0.0f64);
         let (mut sq_far, mut cnt_far, mut worst_far) = (0.0f64, 0usize, 0.0f64);
-        for a in 0..3 {
-            let l = f.layout(vars[a]);
+        for (a, &var) in vars.iter().enumerate() {
+            let l = f.layout(var);
             for (c, _) in l.columns.iter().enumerate() {
                 for k in 0..l.nzv {
                     let idx = l.base(c as u32) + k;
@@ -265,7 +266,9 @@ fn a_base_flow_interpolated_from_a_coarser_grid_converges_to_the_fine_one() {
     // falls as H^(2λ) ≈ H^1.09 there (λ = 0.5445, the 270° corner), and it pollutes the rest
     let order = (errors[0].0 / errors[1].0).log2();
     let order_far = (errors[0].1 / errors[1].1).log2();
-    println!("observed order of the interpolated base flow (rms): {order:.2}; more than 1 a from the edge {order_far:.2}");
+    println!(
+        "observed order of the interpolated base flow (rms): {order:.2}; more than 1 a from the edge {order_far:.2}"
+    );
     assert!(order > 1.09, "the interpolated base flow converges at order {order:.2} (rms errors {errors:?})");
     assert!(order_far > 1.3, "away from the corner's edge at order {order_far:.2} (rms errors {errors:?})");
     assert!(errors[1].2 < 0.02, "16 → 32 away from the corner's edge: max error {:.3e} U0", errors[1].2);
