@@ -583,25 +583,48 @@ impl Fluid {
         let geo = &self.geo;
         let active = |i: i32, j: i32| w.active(i, j);
         let mask: Option<&dyn Fn(i32, i32) -> bool> = Some(&active);
-        let u = Multigrid::new_masked(geo, Var::U, false, mask)?;
-        let outlet = u.layout().columns.iter().any(|c| c.status == Status::Outlet);
+        // the pressure is pure Neumann unless the window reaches the outflow plane
+        let outlet = match Layout::build_masked(geo, Var::U, false, mask) {
+            Ok(l) => l.columns.iter().any(|c| c.status == Status::Outlet),
+            Err(e) => {
+                self.base = Some(base);
+                return Err(e);
+            }
+        };
         let singular = geo.pressure_is_singular() || !outlet;
-        let mut mg = [
-            Multigrid::new_masked(geo, Var::P, singular, mask)?,
-            u,
-            Multigrid::new_masked(geo, Var::V, false, mask)?,
-            Multigrid::new_masked(geo, Var::W, false, mask)?,
-        ];
-        if mg[0].layout().unknown.is_empty() {
-            self.base = Some(base);
-            return Err(Error::Geometry("the window holds no fluid cell".into()));
+        let p = match Multigrid::new_masked(geo, Var::P, singular, mask) {
+            Ok(m) if m.layout().unknown.is_empty() => Err(Error::Geometry("the window holds no fluid cell".into())),
+            other => other,
+        };
+        let mut p = match p {
+            Ok(m) => m,
+            Err(e) => {
+                self.base = Some(base);
+                return Err(e);
+            }
+        };
+        // the hierarchies are replaced one at a time, so that at most one old one (its levels'
+        // arrays and its Krylov work arrays, ≈ 7 full-size arrays) lives beside the new ones;
+        // the old finest layouts are kept for the reset below
+        let old: Vec<Layout> = self.mg.iter().map(|m| m.layout().clone()).collect();
+        p.set_krylov(self.cfg.pressure_krylov, self.cfg.local_sweeps);
+        self.mg[0] = p;
+        for (a, var) in [Var::U, Var::V, Var::W].into_iter().enumerate() {
+            let built = Multigrid::new_masked(geo, var, false, mask);
+            let mut m = match built {
+                Ok(m) => m,
+                Err(e) => {
+                    self.base = Some(base);
+                    return Err(e);
+                }
+            };
+            m.set_krylov(self.cfg.viscous_krylov, self.cfg.local_sweeps);
+            self.mg[a + 1] = m;
         }
-        mg[0].set_krylov(self.cfg.pressure_krylov, self.cfg.local_sweeps);
-        mg[1..].iter_mut().for_each(|m| m.set_krylov(self.cfg.viscous_krylov, self.cfg.local_sweeps));
         // the advection terms of the held slots are the base flow's, in both buffers that the
         // steps rotate: a slot that enters the window then starts its SBDF2 history from them
         for a in 0..3 {
-            let l = mg[a + 1].layout();
+            let l = self.mg[a + 1].layout();
             for (c, col) in l.columns.iter().enumerate() {
                 if col.status == Status::Fixed {
                     let r = l.base(c as u32)..l.base(c as u32) + l.nzv;
@@ -616,7 +639,6 @@ impl Fluid {
             for a in 0..3 {
                 self.star[a].copy_from_slice(&self.vel[a]);
             }
-            self.mg = mg;
             self.window = Some(w);
             self.base = Some(base);
             self.held_max = self.held_maxima();
@@ -627,20 +649,19 @@ impl Fluid {
             old.columns[c].status != Status::Fixed && new.columns[c].status == Status::Fixed
         };
         for a in 0..3 {
-            let (old, new) = (self.mg[a + 1].layout(), mg[a + 1].layout());
+            let (old, new) = (&old[a + 1], self.mg[a + 1].layout());
             for c in (0..new.columns.len()).filter(|&c| left(old, new, c)) {
                 let r = new.base(c as u32)..new.base(c as u32) + new.nzv;
                 self.vel[a][r.clone()].copy_from_slice(&base.vel[a][r.clone()]);
                 self.vel_old[a][r.clone()].copy_from_slice(&base.vel[a][r]);
             }
         }
-        let (old, new) = (self.mg[0].layout(), mg[0].layout());
+        let (old, new) = (&old[0], self.mg[0].layout());
         for c in (0..new.columns.len()).filter(|&c| left(old, new, c)) {
             let r = new.base(c as u32)..new.base(c as u32) + new.nzv;
             self.p[r.clone()].copy_from_slice(&base.p[r.clone()]);
             self.psi[r].iter_mut().for_each(|v| *v = 0.0);
         }
-        self.mg = mg;
         self.window = Some(w);
         self.base = Some(base);
         self.held_max = self.held_maxima();
