@@ -579,30 +579,19 @@ impl Fluid {
         if self.window.as_ref() == Some(&w) {
             return Ok(None);
         }
-        let base = self.base.take().ok_or_else(|| Error::Geometry("a window needs the base flow".into()))?;
+        if self.base.is_none() {
+            return Err(Error::Geometry("a window needs the base flow".into()));
+        }
         let geo = &self.geo;
         let active = |i: i32, j: i32| w.active(i, j);
         let mask: Option<&dyn Fn(i32, i32) -> bool> = Some(&active);
         // the pressure is pure Neumann unless the window reaches the outflow plane
-        let outlet = match Layout::build_masked(geo, Var::U, false, mask) {
-            Ok(l) => l.columns.iter().any(|c| c.status == Status::Outlet),
-            Err(e) => {
-                self.base = Some(base);
-                return Err(e);
-            }
-        };
+        let outlet = Layout::build_masked(geo, Var::U, false, mask)?.columns.iter().any(|c| c.status == Status::Outlet);
         let singular = geo.pressure_is_singular() || !outlet;
-        let p = match Multigrid::new_masked(geo, Var::P, singular, mask) {
-            Ok(m) if m.layout().unknown.is_empty() => Err(Error::Geometry("the window holds no fluid cell".into())),
-            other => other,
-        };
-        let mut p = match p {
-            Ok(m) => m,
-            Err(e) => {
-                self.base = Some(base);
-                return Err(e);
-            }
-        };
+        let mut p = Multigrid::new_masked(geo, Var::P, singular, mask)?;
+        if p.layout().unknown.is_empty() {
+            return Err(Error::Geometry("the window holds no fluid cell".into()));
+        }
         // the hierarchies are replaced one at a time, so that at most one old one (its levels'
         // arrays and its Krylov work arrays, ≈ 7 full-size arrays) lives beside the new ones;
         // the old finest layouts are kept for the reset below
@@ -610,17 +599,11 @@ impl Fluid {
         p.set_krylov(self.cfg.pressure_krylov, self.cfg.local_sweeps);
         self.mg[0] = p;
         for (a, var) in [Var::U, Var::V, Var::W].into_iter().enumerate() {
-            let built = Multigrid::new_masked(geo, var, false, mask);
-            let mut m = match built {
-                Ok(m) => m,
-                Err(e) => {
-                    self.base = Some(base);
-                    return Err(e);
-                }
-            };
+            let mut m = Multigrid::new_masked(geo, var, false, mask)?;
             m.set_krylov(self.cfg.viscous_krylov, self.cfg.local_sweeps);
             self.mg[a + 1] = m;
         }
+        let base = self.base.take().ok_or_else(|| Error::Geometry("a window needs the base flow".into()))?;
         // the advection terms of the held slots are the base flow's, in both buffers that the
         // steps rotate: a slot that enters the window then starts its SBDF2 history from them
         for a in 0..3 {

@@ -60,6 +60,21 @@ fn differences(
     (da, dx, n)
 }
 
+/// Largest |∇·u| over the solved cells of `f` for the velocity `vel` (on `f`'s layouts).
+fn max_divergence(f: &capsule_view::fluid::Fluid, vel: &[Vec<f64>; 3]) -> f64 {
+    use capsule_view::fluid::grid::Var;
+    let m = capsule_view::fluid::ops::Mac {
+        p: f.layout(Var::P),
+        u: f.layout(Var::U),
+        v: f.layout(Var::V),
+        w: f.layout(Var::W),
+    };
+    let mut div = vec![0.0; f.p.len()];
+    capsule_view::fluid::ops::divergence(&m, vel, &mut div);
+    let lp = f.layout(Var::P);
+    lp.unknown.iter().flat_map(|&c| div[lp.base(c)..lp.base(c) + lp.nzv].iter()).fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
 #[test]
 fn windowed_pair_matches_the_uniform_run_and_resumes_bit_for_bit() {
     let windowed = common::case(&pair_text(BASE_TOL));
@@ -132,20 +147,7 @@ fn window_without_capsules_holds_the_base_flow_and_stays_divergence_free() {
         let w = Window { boxes: vec![WindowBox { i0: -8, i1: 64, j0, j1: (j0 + 24).min(ny) }] };
         let st = f.set_window(w).unwrap().expect("a new window");
         assert!(st.residual <= st.target, "the regrid's projection converged");
-        let m = capsule_view::fluid::ops::Mac {
-            p: f.layout(capsule_view::fluid::grid::Var::P),
-            u: f.layout(capsule_view::fluid::grid::Var::U),
-            v: f.layout(capsule_view::fluid::grid::Var::V),
-            w: f.layout(capsule_view::fluid::grid::Var::W),
-        };
-        let mut div = vec![0.0; f.p.len()];
-        capsule_view::fluid::ops::divergence(&m, &f.vel, &mut div);
-        let lp = f.layout(capsule_view::fluid::grid::Var::P);
-        let d = lp
-            .unknown
-            .iter()
-            .flat_map(|&c| div[lp.base(c)..lp.base(c) + lp.nzv].iter())
-            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let d = max_divergence(f, &f.vel);
         worst_div = worst_div.max(d * h);
         for _ in 0..5 {
             f.step(dt);
@@ -206,23 +208,10 @@ fn a_base_flow_interpolated_from_a_coarser_grid_converges_to_the_fine_one() {
         let p = base::prolonged(&fine, &coarse, flows[k].clone()).unwrap();
         let exact = &flows[k + 1];
         // divergence-free on the fine grid, as a base flow must be
-        let mut sim = Simulation::from_case_with_base(&fine, Some(p.clone()), &mut |_| {}).unwrap();
-        let f = &mut sim.fluid;
+        let sim = Simulation::from_case_with_base(&fine, Some(p.clone()), &mut |_| {}).unwrap();
+        let f = &sim.fluid;
         let h = f.geo.h;
-        let m = capsule_view::fluid::ops::Mac {
-            p: f.layout(capsule_view::fluid::grid::Var::P),
-            u: f.layout(capsule_view::fluid::grid::Var::U),
-            v: f.layout(capsule_view::fluid::grid::Var::V),
-            w: f.layout(capsule_view::fluid::grid::Var::W),
-        };
-        let mut div = vec![0.0; f.p.len()];
-        capsule_view::fluid::ops::divergence(&m, &p.vel, &mut div);
-        let lp = f.layout(capsule_view::fluid::grid::Var::P);
-        let d = lp
-            .unknown
-            .iter()
-            .flat_map(|&c| div[lp.base(c)..lp.base(c) + lp.nzv].iter())
-            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let d = max_divergence(f, &p.vel);
         assert!(d * h <= fine.numerics.div_tol * 1.0001, "interpolated base flow: max |div u| h = {:.2e}", d * h);
         // root-mean-square and largest difference from the fine grid's own steady flow, over
         // all slots and over those more than 1 a from the re-entrant corner's edge (where the
